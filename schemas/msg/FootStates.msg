@@ -1,0 +1,3 @@
+# All feet of a legged robot at one control tick.
+std_msgs/Header header
+FootState[] feet
