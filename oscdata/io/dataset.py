@@ -1,0 +1,281 @@
+"""Dataset directories: atomic, resumable building and reading of ``manifest.json`` + ``mcap/`` + ``lerobot/``.
+
+A dataset under construction lives in a hidden sibling directory ``.<name>.partial``; every
+finished episode is stored there as its own MCAP file (written atomically), so an interrupted
+build resumes where it stopped. ``commit`` writes the LeRobot copy, the manifest and the card
+and renames the directory to its final name: an incomplete dataset is never visible there.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+from .. import __version__
+from ..errors import NotADatasetError, OscError
+from ..layout import Episode, Layout, get_layout
+from .card import render_dataset_card
+from .hashing import ContentHasher
+from .lerobot import LeRobotWriter, read_lerobot
+from .manifest import SCHEMA_VERSION, read_manifest, write_manifest
+from .mcap_reader import read_episode
+from .mcap_writer import write_episode
+from .topics import topic_table
+
+FORMATS = ("mcap", "lerobot")
+BUILD_STATE = "build.json"
+
+
+def episode_file(index: int) -> str:
+    """Relative path of episode ``index``'s MCAP file inside a dataset."""
+    return f"mcap/episode_{index:06d}.mcap"
+
+
+def parse_formats(text: str | list[str] | tuple[str, ...]) -> tuple[str, ...]:
+    """``"mcap,lerobot"`` → ``("mcap", "lerobot")``, rejecting unknown formats."""
+    items = [s.strip() for s in (text.split(",") if isinstance(text, str) else text) if s.strip()]
+    bad = [s for s in items if s not in FORMATS]
+    if bad or not items:
+        raise OscError(f"unknown format(s) {', '.join(bad) or '(none)'}; choose from {', '.join(FORMATS)}")
+    return tuple(f for f in FORMATS if f in items)
+
+
+class DatasetBuilder:
+    """Builds a dataset directory atomically and resumably.
+
+    ``fingerprint`` identifies what is being built (generator config, formats, package version):
+    a partial directory left by a build with a different fingerprint is discarded, one with the
+    same fingerprint is resumed.
+    """
+
+    def __init__(
+        self,
+        out: str | Path,
+        layout: Layout,
+        *,
+        name: str | None = None,
+        version: str = "1.0.0",
+        generator: dict[str, Any],
+        seeds: dict[str, Any],
+        robot_model: dict[str, Any],
+        formats: tuple[str, ...] = FORMATS,
+        overwrite: bool = False,
+        resume: bool = True,
+    ) -> None:
+        self.out = Path(out)
+        self.layout = layout
+        self.name = name or self.out.name
+        self.version = version
+        self.generator = {"package_version": __version__, **generator}
+        self.seeds = seeds
+        self.robot_model = robot_model
+        self.formats = parse_formats(formats)
+        if self.out.exists() and not overwrite:
+            raise OscError(f"{self.out} already exists (pass --overwrite to replace it)")
+        self.partial = self.out.parent / f".{self.out.name}.partial"
+        fingerprint = json.dumps({"generator": self.generator, "formats": self.formats, "seeds": seeds,
+                                  "layout": layout.describe()}, sort_keys=True)
+        state_path = self.partial / BUILD_STATE
+        if self.partial.exists():
+            same = state_path.is_file() and state_path.read_text() == fingerprint
+            if not (resume and same):
+                shutil.rmtree(self.partial)
+        (self.partial / "mcap").mkdir(parents=True, exist_ok=True)
+        state_path.write_text(fingerprint)
+        self._meta: dict[int, dict[str, Any]] = {}
+        self._load_meta()
+
+    def _meta_path(self, index: int) -> Path:
+        return self.partial / "mcap" / f"episode_{index:06d}.json"
+
+    def _load_meta(self) -> None:
+        for p in sorted((self.partial / "mcap").glob("episode_*.json")):
+            index = int(p.stem.split("_")[1])
+            if (self.partial / episode_file(index)).is_file():
+                self._meta[index] = json.loads(p.read_text())
+
+    def completed(self) -> set[int]:
+        """Indices of episodes already stored (from this build or a resumed one)."""
+        return set(self._meta)
+
+    def episode_path(self, index: int) -> Path:
+        """Where episode ``index``'s MCAP file goes in the partial directory (workers may write it)."""
+        return self.partial / episode_file(index)
+
+    def add_episode(self, index: int, episode: Episode, *, written: bool = False) -> None:
+        """Store episode ``index``. With ``written=True`` its MCAP file is already at ``episode_path``."""
+        if episode.layout.robot != self.layout.robot:
+            raise OscError(f"episode of robot {episode.layout.robot} added to a {self.layout.robot} dataset")
+        if not written:
+            write_episode(self.episode_path(index), episode)
+        info = {"length": len(episode), "task": episode.task, "meta": episode.meta}
+        tmp = self._meta_path(index).with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(info, sort_keys=True))
+        tmp.replace(self._meta_path(index))
+        self._meta[index] = info
+
+    def commit(self, *, quality: dict[str, Any] | None = None, source: dict[str, Any] | None = None,
+               progress: Callable[[int], None] | None = None) -> Path:
+        """Write LeRobot, manifest and card, then rename the directory to its final name.
+
+        Episode indices must be exactly ``0..n-1``. ``progress`` is called with frames processed.
+        """
+        indices = sorted(self._meta)
+        if indices != list(range(len(indices))):
+            missing = sorted(set(range(max(indices, default=-1) + 1)) - set(indices))
+            raise OscError(f"cannot commit {self.name}: episodes missing: {missing[:10]}")
+        if not indices:
+            raise OscError(f"cannot commit {self.name}: no episodes")
+        hasher = ContentHasher()
+        lerobot_dir = self.partial / "lerobot"
+        if lerobot_dir.exists():
+            shutil.rmtree(lerobot_dir)
+        writer = (LeRobotWriter(lerobot_dir, self.layout, robot_type=self.layout.robot_type,
+                                fps=self.layout.rate_hz) if "lerobot" in self.formats else None)
+        lengths = []
+        for i in indices:
+            ep = read_episode(self.episode_path(i), self.layout)
+            ep.task = self._meta[i]["task"]
+            hasher.update(ep)
+            if writer is not None:
+                writer.add_episode(ep)
+            lengths.append(len(ep))
+            if progress:
+                progress(len(ep))
+        if writer is not None:
+            writer.finalize()
+        for p in (self.partial / "mcap").glob("episode_*.json"):
+            p.unlink()
+        if "mcap" not in self.formats:
+            shutil.rmtree(self.partial / "mcap")
+        (self.partial / BUILD_STATE).unlink()
+        rate = self.layout.rate_hz
+        manifest: dict[str, Any] = {
+            "schema_version": SCHEMA_VERSION,
+            "name": self.name,
+            "version": self.version,
+            "content_hash": hasher.hexdigest(),
+            "robot": self.layout.robot,
+            "robot_type": self.layout.robot_type,
+            "rate_hz": rate,
+            "task": self.layout.task,
+            "layout": self.layout.describe(),
+            "generator": self.generator,
+            "seeds": self.seeds,
+            "robot_model": self.robot_model,
+            "counts": {"episodes": len(indices), "frames": int(sum(lengths))},
+            "durations": {"total_s": sum(lengths) / rate, "min_episode_s": min(lengths) / rate,
+                          "max_episode_s": max(lengths) / rate},
+            "quality": quality or {},
+            "formats": list(self.formats),
+            "topics": [{"topic": t.topic, "type": t.msgtype} for t in topic_table(self.layout)],
+            "episodes": [
+                {"index": i, "length": self._meta[i]["length"], "task": self._meta[i]["task"],
+                 "meta": self._meta[i]["meta"], **({"mcap": episode_file(i)} if "mcap" in self.formats else {})}
+                for i in indices
+            ],
+        }
+        if source is not None:
+            manifest["source"] = source
+        write_manifest(self.partial, manifest)
+        (self.partial / "README.md").write_text(render_dataset_card(manifest))
+        _replace_dir(self.partial, self.out)
+        return self.out
+
+
+def _replace_dir(src: Path, dst: Path) -> None:
+    """Rename ``src`` to ``dst``; an existing ``dst`` is moved aside first and removed afterwards."""
+    old = dst.parent / f".{dst.name}.old"
+    if old.exists():
+        shutil.rmtree(old)
+    if dst.exists():
+        dst.rename(old)
+    src.rename(dst)
+    if old.exists():
+        shutil.rmtree(old)
+
+
+def write_dataset(out: str | Path, layout: Layout, episodes: list[Episode], **kwargs: Any) -> Path:
+    """Write in-memory episodes as a complete dataset (convenience for tests, imports and conversions)."""
+    quality = kwargs.pop("quality", None)
+    source = kwargs.pop("source", None)
+    builder = DatasetBuilder(out, layout, resume=False, **kwargs)
+    for i, ep in enumerate(episodes):
+        builder.add_episode(i, ep)
+    return builder.commit(quality=quality, source=source)
+
+
+class Dataset:
+    """A committed dataset directory, opened read-only."""
+
+    def __init__(self, root: str | Path) -> None:
+        self.root = Path(root)
+        self.manifest = read_manifest(self.root)
+        self.layout = get_layout(self.manifest["robot"])
+
+    @property
+    def name(self) -> str:
+        """Dataset name from the manifest."""
+        return str(self.manifest["name"])
+
+    @property
+    def formats(self) -> list[str]:
+        """Formats present in the directory."""
+        return list(self.manifest["formats"])
+
+    @property
+    def num_episodes(self) -> int:
+        """Number of episodes."""
+        return int(self.manifest["counts"]["episodes"])
+
+    @property
+    def num_frames(self) -> int:
+        """Number of ticks over all episodes."""
+        return int(self.manifest["counts"]["frames"])
+
+    @property
+    def content_hash(self) -> str:
+        """The content hash recorded in the manifest."""
+        return str(self.manifest["content_hash"])
+
+    def episode_meta(self, index: int) -> dict[str, Any]:
+        """The manifest's entry for episode ``index``."""
+        return dict(self.manifest["episodes"][index])
+
+    def episodes(self, source: str | None = None) -> Iterator[Episode]:
+        """All episodes in index order, read from ``source`` (``mcap`` or ``lerobot``; default the first present)."""
+        source = source or self.formats[0]
+        if source not in self.formats:
+            raise OscError(f"{self.root}: dataset has no {source} copy (formats: {', '.join(self.formats)})")
+        entries = self.manifest["episodes"]
+        if source == "mcap":
+            for entry in entries:
+                ep = read_episode(self.root / entry["mcap"], self.layout)
+                ep.task, ep.meta = entry["task"], dict(entry.get("meta", {}))
+                yield ep
+        else:
+            for entry, ep in zip(entries, read_lerobot(self.root / "lerobot", self.layout), strict=True):
+                ep.meta = dict(entry.get("meta", {}))
+                yield ep
+
+    def episode(self, index: int, source: str | None = None) -> Episode:
+        """Episode ``index``."""
+        if not 0 <= index < self.num_episodes:
+            raise OscError(f"{self.root}: no episode {index} (dataset has {self.num_episodes})")
+        if (source or self.formats[0]) == "mcap":
+            entry = self.manifest["episodes"][index]
+            ep = read_episode(self.root / entry["mcap"], self.layout)
+            ep.task, ep.meta = entry["task"], dict(entry.get("meta", {}))
+            return ep
+        for i, ep in enumerate(self.episodes(source)):
+            if i == index:
+                return ep
+        raise NotADatasetError(f"{self.root}: episode {index} missing from the files")
+
+
+def open_dataset(path: str | Path) -> Dataset:
+    """Open a dataset directory (a clear error if ``path`` is not one)."""
+    return Dataset(path)
