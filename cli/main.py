@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import typer
 
-from . import dataset, importer
+from . import dataset, importer, windows
 
 app = typer.Typer(name="osc", help="oscdata: robot datasets, beta-VAE latent spaces and latent drives.",
                   no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
 app.add_typer(dataset.app, name="dataset")
 app.add_typer(importer.app, name="import")
+app.add_typer(windows.app, name="windows")
 
 
 def main() -> None:

@@ -15,11 +15,11 @@ from pathlib import Path
 from typing import Any
 
 from .. import __version__
-from ..errors import NotADatasetError, OscError
+from ..errors import OscError
 from ..layout import Episode, Layout, get_layout
 from .card import render_dataset_card
 from .hashing import ContentHasher
-from .lerobot import LeRobotWriter, read_lerobot
+from .lerobot import LeRobotReader, LeRobotWriter, read_lerobot
 from .manifest import SCHEMA_VERSION, read_manifest, write_manifest
 from .mcap_reader import read_episode
 from .mcap_writer import write_episode
@@ -265,15 +265,17 @@ class Dataset:
         """Episode ``index``."""
         if not 0 <= index < self.num_episodes:
             raise OscError(f"{self.root}: no episode {index} (dataset has {self.num_episodes})")
-        if (source or self.formats[0]) == "mcap":
-            entry = self.manifest["episodes"][index]
+        source = source or self.formats[0]
+        if source not in self.formats:
+            raise OscError(f"{self.root}: dataset has no {source} copy (formats: {', '.join(self.formats)})")
+        entry = self.manifest["episodes"][index]
+        if source == "mcap":
             ep = read_episode(self.root / entry["mcap"], self.layout)
-            ep.task, ep.meta = entry["task"], dict(entry.get("meta", {}))
-            return ep
-        for i, ep in enumerate(self.episodes(source)):
-            if i == index:
-                return ep
-        raise NotADatasetError(f"{self.root}: episode {index} missing from the files")
+            ep.task = entry["task"]
+        else:
+            ep = LeRobotReader(self.root / "lerobot", self.layout).read_episode(index)
+        ep.meta = dict(entry.get("meta", {}))
+        return ep
 
 
 def open_dataset(path: str | Path) -> Dataset:

@@ -10,10 +10,16 @@ it; messages are read with rosbags' ``AnyReader`` and resampled to the layout's 
     topic = "/joint_states"
     field = "position"         # dotted path into the message
     order_by = "name"          # reorder elements by this message field to the layout's joint names
+    # names = ["lf_hip", ...]  # or to these names of the log, given in layout order
 
     [fields.foot_pos]
     topic = "/feet"
     field = "feet[].position"  # "[]" maps over a sequence of sub-messages
+    order_by = "feet[].name"
+
+    [fields.cmd_twist]
+    topic = "/cmd_vel"
+    field = ["twist.linear.x", "twist.linear.y", "twist.angular.z"]  # several paths, concatenated
 
     [defaults]                 # constant values for fields the log does not have
     gait_phase = 0.0
@@ -43,8 +49,9 @@ class FieldSource:
 
     field: str
     topic: str
-    path: str
+    paths: tuple[str, ...]
     order_by: str | None = None
+    names: tuple[str, ...] | None = None
     scale: float = 1.0
 
 
@@ -84,7 +91,9 @@ def load_mapping(path: str | Path) -> ImportMapping:
             raise FormatError(f"{path}: field {name!r} is not in the {layout.robot} layout")
         if "topic" not in spec or "field" not in spec:
             raise FormatError(f"{path}: fields.{name} needs both topic and field")
-        sources.append(FieldSource(name, spec["topic"], spec["field"], spec.get("order_by"),
+        paths = (spec["field"],) if isinstance(spec["field"], str) else tuple(spec["field"])
+        names = tuple(spec["names"]) if "names" in spec else None
+        sources.append(FieldSource(name, spec["topic"], paths, spec.get("order_by"), names,
                                    float(spec.get("scale", 1.0))))
     defaults = dict(raw.get("defaults", {}))
     for name in defaults:
@@ -163,24 +172,24 @@ def _read_topics(paths: Sequence[Path], mapping: ImportMapping) -> dict[str, lis
 def _field_series(source: FieldSource, msgs: list[tuple[int, Any]], layout: Layout) -> tuple[np.ndarray, np.ndarray]:
     """Timestamps and values (n, *field.shape) of one field from its topic's messages."""
     field = layout.field(source.field)
-    parts = source.path.split(".")
-    # order_by reorders joints to the layout's joint names, feet to its foot names
-    wanted = list(layout.joint_names if field.frame == "joint" else layout.foot_names)
+    # order_by reorders elements to the given names (default: the layout's joint or foot names)
+    wanted = list(source.names or (layout.joint_names if field.frame == "joint" else layout.foot_names))
     times, values = [], []
     for t, msg in msgs:
         try:
-            val = _to_numbers(_walk(msg, parts))
+            val = np.concatenate([_to_numbers(_walk(msg, p.split("."))).reshape(-1) for p in source.paths])
         except AttributeError as exc:
-            raise FormatError(f"topic {source.topic}: message has no field {source.path!r} ({exc})") from None
+            raise FormatError(f"topic {source.topic}: message has no field {'/'.join(source.paths)!r} "
+                              f"({exc})") from None
         if source.order_by:
             names = [str(n) for n in _walk(msg, source.order_by.split("."))]
             if wanted and names != wanted:
                 try:
-                    val = val[[names.index(w) for w in wanted]]
+                    val = val.reshape(len(names), -1)[[names.index(w) for w in wanted]]
                 except ValueError:
                     raise DataError(f"topic {source.topic}: names {names} lack some of {wanted}") from None
         if val.size != field.size:
-            raise DataError(f"field {field.name}: {source.topic} {source.path} gives {val.size} values, "
+            raise DataError(f"field {field.name}: {source.topic} {'/'.join(source.paths)} gives {val.size} values, "
                             f"the layout wants {field.size} {field.shape}")
         times.append(t)
         values.append(val.reshape(field.shape) * source.scale)

@@ -65,6 +65,8 @@ class Layout:
     joint_names: tuple[str, ...]
     foot_names: tuple[str, ...] = ()
     contact_field: str | None = None
+    #: (position field, xyzw quaternion field) of the floating base in the world, if the robot has one
+    base_pose: tuple[str, str] | None = None
     task: str = ""
     extras: dict[str, object] = field(default_factory=dict)
 

@@ -20,6 +20,7 @@ QUADRUPED = Layout(
     joint_names=URDF_JOINT_NAMES,
     foot_names=LEGS,
     contact_field="contact",
+    base_pose=("base_pos", "base_quat"),
     task="trot following a commanded base twist",
     fields=(
         Field("joint_pos", (12,), "rad", "joint", elements=JOINT_ELEMENTS, vae_input=True, target=True,

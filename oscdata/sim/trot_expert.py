@@ -1,0 +1,383 @@
+"""Trot expert for the A1: phase clock, Raibert foot placement, swing PD, stance force QP.
+
+Per control tick the expert reads the sensed :class:`~oscdata.sim.quadruped.TickState` and the
+commanded twist (v_x, v_y, w_z in the heading frame) and returns a
+:class:`~oscdata.sim.quadruped.JointCommand` that the simulator's joint servo evaluates at every
+physics step:
+
+- a clock runs the trot (diagonal pairs FR+RL and FL+RR half a cycle apart);
+- stance legs produce the ground forces of a small quadratic program over a single-rigid-body model
+  (desired base accelerations from PD on height and attitude, twist tracking with a bounded
+  position/yaw integral and the command's own rate of change as feed-forward; friction pyramid and
+  normal-force bounds that ramp at touchdown and lift-off), mapped to torques by the leg Jacobians;
+- swing legs follow a world-frame trajectory from lift-off to a Raibert touchdown point (the hip's
+  predicted touchdown position plus half a stance of travel plus velocity feedback) through
+  analytic IK and joint PD.
+
+The arithmetic runs on plain floats: it executes at every 400 Hz tick of every dataset episode.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import quadprog
+
+from ..errors import OscError
+from .quadruped import (
+    JOINT_LOWER,
+    JOINT_UPPER,
+    ROBOT_MASS,
+    STAND_JOINTS,
+    TOE_RADIUS,
+    JointCommand,
+    TickState,
+    leg_fk,
+    leg_ik,
+    solve3,
+)
+
+#: Gait phase offsets per leg (FR FL RR RL): diagonal pairs move together.
+TROT_OFFSETS = (0.0, 0.5, 0.5, 0.0)
+#: Composite inertia of the A1 at the nominal stance about its centre of mass, base axes (kg m^2),
+#: computed from the URDF link inertias.
+COMPOSITE_INERTIA = (0.1546, 0.0, -0.0104, 0.0, 0.3968, 0.0, -0.0104, 0.0, 0.4176)
+#: Whole-robot centre of mass in the base frame at the nominal stance (m).
+COMPOSITE_COM = (-0.0183, -0.0014, -0.0223)
+_FRICTION_ROWS = ((0, 0, 1), (0, 0, -1), (-1, 0, 1), (1, 0, 1), (0, -1, 1), (0, 1, 1))
+
+
+@dataclass(frozen=True)
+class TrotExpertConfig:
+    """Gait, placement, gains and QP settings of the trot expert."""
+
+    period_s: float = 0.5
+    duty: float = 0.6
+    #: Base (trunk CoM) height above the ground (m).
+    body_height: float = 0.28
+    swing_height: float = 0.08
+    #: Touchdown target below the ground (m) so feet land on schedule.
+    touchdown_depth: float = 0.01
+    #: Raibert velocity-feedback gain (s).
+    raibert_gain: float = 0.08
+    #: Limit on the feedback part of foot placement (m).
+    placement_limit: float = 0.12
+    swing_kp: tuple[float, float, float] = (60.0, 60.0, 60.0)
+    swing_kd: tuple[float, float, float] = (1.5, 1.5, 1.5)
+    stance_kd: tuple[float, float, float] = (0.3, 0.3, 0.3)
+    # base acceleration gains (per unit error; the QP applies mass and inertia)
+    kp_xy: float = 20.0
+    kv_xy: float = 12.0
+    max_xy_error: float = 0.05
+    kp_z: float = 120.0
+    kd_z: float = 15.0
+    kp_roll_pitch: float = 150.0
+    kd_roll_pitch: float = 15.0
+    kp_yaw: float = 40.0
+    kd_yaw: float = 10.0
+    max_yaw_error: float = 0.1
+    # QP
+    friction: float = 0.6
+    fz_min: float = 5.0
+    fz_max: float = 180.0
+    #: Weights of the wrench residual: force x, y, z, torque x, y, z.
+    wrench_weights: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 20.0, 20.0, 10.0)
+    force_regularisation: float = 1e-4
+    #: Fraction of the stance at its start and at its end over which the normal-force bound ramps.
+    force_ramp: float = 0.08
+    mass: float = ROBOT_MASS
+    inertia: tuple[float, ...] = COMPOSITE_INERTIA
+    com_offset: tuple[float, float, float] = COMPOSITE_COM
+
+    def __post_init__(self) -> None:
+        if self.period_s <= 0:
+            raise OscError(f"gait period must be positive, got {self.period_s}")
+        if not 0.0 < self.duty < 1.0:
+            raise OscError(f"duty factor must be in (0, 1), got {self.duty}")
+        if not 0.15 <= self.body_height <= 0.36:
+            raise OscError(f"body height {self.body_height} m is outside the A1's range [0.15, 0.36]")
+        if len(self.inertia) != 9:
+            raise OscError("inertia needs 9 values (row-major 3x3)")
+
+
+def _smoothstep(s: float) -> tuple[float, float]:
+    """Cubic 0 -> 1 on [0, 1] and its derivative."""
+    if s <= 0.0:
+        return 0.0, 0.0
+    if s >= 1.0:
+        return 1.0, 0.0
+    return s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s)
+
+
+class TrotExpert:
+    """Clock-driven trot controller; one instance per robot and episode."""
+
+    def __init__(self, config: TrotExpertConfig | None = None, rate_hz: int = 400):
+        self.config = config or TrotExpertConfig()
+        cfg = self.config
+        self.dt = 1.0 / rate_hz
+        self.phase = 0.0
+        #: Nominal foot xy per leg in the base frame (below the hip, hip offset included).
+        self._nominal_xy = [leg_fk(i, *STAND_JOINTS[3 * i : 3 * i + 3])[0][:2] for i in range(4)]
+        self._weights = np.array(cfg.wrench_weights)
+        self._swing_start = [(0.0, 0.0, 0.0)] * 4
+        self._was_stance = [True] * 4
+        self._pos_ref = (0.0, 0.0)
+        self._yaw_ref = 0.0
+        self._prev_cmd = (0.0, 0.0, 0.0)
+        self._started = False
+        self._constraints: dict[int, np.ndarray] = {}
+        self._reg: dict[int, np.ndarray] = {}
+        self.last_forces = [0.0] * 12
+
+    def leg_phases(self, phase: float | None = None) -> list[float]:
+        """Each leg's phase in [0, 1): stance for ``[0, duty)``, swing after."""
+        ph = self.phase if phase is None else phase
+        return [(ph + o) % 1.0 for o in TROT_OFFSETS]
+
+    def reset(self, state: TickState) -> None:
+        """Start a new episode from ``state``: phase 0, references at the current pose."""
+        self.phase = 0.0
+        self._pos_ref = (state.pos[0], state.pos[1])
+        self._yaw_ref = state.rpy()[2]
+        self._prev_cmd = (0.0, 0.0, 0.0)
+        self._was_stance = [True] * 4
+        self._started = True
+
+    # QP --------------------------------------------------------------------------------------
+
+    def _qp_matrices(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For ``n`` stance feet: the wrench-map template (identity force rows), the constraint
+        matrix ``C`` of ``C.T f >= b`` (friction pyramid, normal-force bounds) and its transpose."""
+        cached = self._constraints.get(n)
+        if cached is None:
+            mu = self.config.friction
+            cmat = np.zeros((3 * n, 6 * n))
+            for i in range(n):
+                for r, (cx, cy, cz) in enumerate(_FRICTION_ROWS):
+                    cmat[3 * i : 3 * i + 3, 6 * i + r] = (cx, cy, cz * (mu if r >= 2 else 1.0))
+            template = np.zeros((6, 3 * n))
+            for i in range(n):
+                template[0:3, 3 * i : 3 * i + 3] = np.eye(3)
+            cached = (template, cmat, np.ascontiguousarray(cmat.T))
+            self._constraints[n] = cached
+            self._reg[n] = self.config.force_regularisation * np.eye(3 * n)
+        return cached
+
+    def _solve_forces(
+        self, arms: list[tuple[float, float, float]], wrench: list[float], fz_max: list[float]
+    ) -> np.ndarray:
+        """Ground forces (n, 3, world) of ``n`` stance feet that best produce ``wrench``.
+
+        ``arms`` are the feet relative to the robot's centre of mass (world axes). The weighted
+        least-squares optimum is taken directly when it already satisfies the friction and force
+        bounds (then it is the QP's solution); otherwise quadprog solves the constrained problem.
+        """
+        n = len(arms)
+        template, cmat, cmat_t = self._qp_matrices(n)
+        a = template.copy()
+        a[3:] = [
+            [v for rx, ry, rz in arms for v in (0.0, -rz, ry)],
+            [v for rx, ry, rz in arms for v in (rz, 0.0, -rx)],
+            [v for rx, ry, rz in arms for v in (-ry, rx, 0.0)],
+        ]
+        aw = a.T * self._weights
+        g = aw @ a
+        g += self._reg[n]
+        rhs = aw @ np.array(wrench)
+        fz_min = self.config.fz_min
+        bounds = []
+        for hi in fz_max:
+            bounds += (min(fz_min, hi), -hi, 0.0, 0.0, 0.0, 0.0)
+        b = np.array(bounds)
+        x = np.linalg.solve(g, rhs)
+        if (cmat_t @ x >= b).all():
+            return x.reshape(n, 3)
+        return quadprog.solve_qp(g, rhs, cmat, b)[0].reshape(n, 3)
+
+    # control ---------------------------------------------------------------------------------
+
+    def act(self, s: TickState, cmd: tuple[float, float, float] | list[float] | np.ndarray) -> JointCommand:
+        """The servo command for this tick from the sensed state ``s`` and the commanded twist
+        ``cmd`` = (v_x, v_y, w_z) in the heading frame.
+
+        :attr:`phase` read before ``act`` is this tick's gait phase; ``act`` advances the clock.
+        """
+        cfg = self.config
+        dt = self.dt
+        if not self._started:
+            self.reset(s)
+        vx, vy, wz = float(cmd[0]), float(cmd[1]), float(cmd[2])
+        r = s.rot
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+        px, py, pz = s.pos
+        lvx, lvy, lvz = s.lin_w
+        wwx, wwy, wwz = s.ang_w
+        roll, pitch, yaw = s.rpy()
+        cy, sy = math.cos(yaw), math.sin(yaw)
+
+        # commanded twist in the world and its rate of change (feed-forward acceleration)
+        vcx, vcy = cy * vx - sy * vy, sy * vx + cy * vy
+        pvx, pvy, _ = self._prev_cmd
+        dvx, dvy = (vx - pvx) / dt, (vy - pvy) / dt
+        self._prev_cmd = (vx, vy, wz)
+        afx = cy * dvx - sy * dvy - wz * vcy
+        afy = sy * dvx + cy * dvy + wz * vcx
+
+        # bounded position reference: integral action on the velocity error
+        rx_, ry_ = self._pos_ref[0] + vcx * dt, self._pos_ref[1] + vcy * dt
+        ex, ey = rx_ - px, ry_ - py
+        norm = math.hypot(ex, ey)
+        if norm > cfg.max_xy_error:
+            scale = cfg.max_xy_error / norm
+            ex, ey = ex * scale, ey * scale
+            rx_, ry_ = px + ex, py + ey
+        self._pos_ref = (rx_, ry_)
+        ax = afx + cfg.kv_xy * (vcx - lvx) + cfg.kp_xy * ex
+        ay = afy + cfg.kv_xy * (vcy - lvy) + cfg.kp_xy * ey
+        az = cfg.kp_z * (cfg.body_height - pz) - cfg.kd_z * lvz
+
+        self._yaw_ref += wz * dt
+        yaw_err = (self._yaw_ref - yaw + math.pi) % (2.0 * math.pi) - math.pi
+        if abs(yaw_err) > cfg.max_yaw_error:
+            yaw_err = math.copysign(cfg.max_yaw_error, yaw_err)
+            self._yaw_ref = yaw + yaw_err
+        # attitude PD in the heading frame (level trunk, heading yaw_ref), back to the world
+        whx, why = cy * wwx + sy * wwy, -sy * wwx + cy * wwy
+        al_x = -cfg.kp_roll_pitch * roll - cfg.kd_roll_pitch * whx
+        al_y = -cfg.kp_roll_pitch * pitch - cfg.kd_roll_pitch * why
+        al_z = cfg.kp_yaw * yaw_err + cfg.kd_yaw * (wz - wwz)
+        awx, awy = cy * al_x - sy * al_y, sy * al_x + cy * al_y
+        # torque = R I R^T alpha
+        bx = r00 * awx + r10 * awy + r20 * al_z
+        by = r01 * awx + r11 * awy + r21 * al_z
+        bz = r02 * awx + r12 * awy + r22 * al_z
+        i0, i1, i2, i3, i4, i5, i6, i7, i8 = cfg.inertia
+        tx, ty, tz = i0 * bx + i1 * by + i2 * bz, i3 * bx + i4 * by + i5 * bz, i6 * bx + i7 * by + i8 * bz
+        m = cfg.mass
+        wrench = [
+            m * ax, m * ay, m * (az + 9.81),
+            r00 * tx + r01 * ty + r02 * tz, r10 * tx + r11 * ty + r12 * tz, r20 * tx + r21 * ty + r22 * tz,
+        ]  # fmt: skip
+
+        legs = self.leg_phases()
+        duty = cfg.duty
+        stance = [ph < duty for ph in legs]
+        feet = s.feet
+        ox, oy, oz = cfg.com_offset
+        feet_w = []
+        for i in range(4):
+            fx, fy, fz = feet[3 * i], feet[3 * i + 1], feet[3 * i + 2]
+            feet_w.append(
+                (
+                    px + r00 * fx + r01 * fy + r02 * fz,
+                    py + r10 * fx + r11 * fy + r12 * fz,
+                    pz + r20 * fx + r21 * fy + r22 * fz,
+                )
+            )
+
+        # stance forces; the normal-force bound ramps in after touchdown and out before lift-off
+        stance_legs = [i for i in range(4) if stance[i]]
+        tau_ff = [0.0] * 12
+        forces = [0.0] * 12
+        if stance_legs:
+            cwx = px + r00 * ox + r01 * oy + r02 * oz
+            cwy = py + r10 * ox + r11 * oy + r12 * oz
+            cwz = pz + r20 * ox + r21 * oy + r22 * oz
+            ramp = cfg.force_ramp * duty
+            fz_max = []
+            arms = []
+            for i in stance_legs:
+                edge = min(legs[i], duty - legs[i])
+                fz_max.append(cfg.fz_max * max(edge / ramp, 0.05) if edge < ramp else cfg.fz_max)
+                fw = feet_w[i]
+                arms.append((fw[0] - cwx, fw[1] - cwy, fw[2] - cwz))
+            sol = self._solve_forces(arms, wrench, fz_max).tolist()
+            for i, (gx, gy, gz) in zip(stance_legs, sol, strict=True):
+                forces[3 * i : 3 * i + 3] = (gx, gy, gz)
+                # tau = -J^T R^T f: the leg pushes on the ground with -f
+                fbx = r00 * gx + r10 * gy + r20 * gz
+                fby = r01 * gx + r11 * gy + r21 * gz
+                fbz = r02 * gx + r12 * gy + r22 * gz
+                j = s.jac[i]
+                tau_ff[3 * i] = -(j[0] * fbx + j[3] * fby + j[6] * fbz)
+                tau_ff[3 * i + 1] = -(j[1] * fbx + j[4] * fby + j[7] * fbz)
+                tau_ff[3 * i + 2] = -(j[2] * fbx + j[5] * fby + j[8] * fbz)
+        self.last_forces = forces
+
+        q_des = list(s.q)
+        dq_des = [0.0] * 12
+        kp = [0.0] * 12
+        kd = [0.0] * 12
+        wbx, wby, wbz = s.ang_b
+        vbx, vby, vbz = s.lin_b
+        swing_dur = cfg.period_s * (1.0 - duty)
+        half_stance = 0.5 * cfg.period_s * duty
+        lim = cfg.placement_limit
+        for i in range(4):
+            k = 3 * i
+            if stance[i]:
+                # damp joint motion about the rate that keeps the foot still on the ground
+                fx, fy, fz = feet[k], feet[k + 1], feet[k + 2]
+                vfx = -(vbx + wby * fz - wbz * fy)
+                vfy = -(vby + wbz * fx - wbx * fz)
+                vfz = -(vbz + wbx * fy - wby * fx)
+                dq_des[k : k + 3] = solve3(s.jac[i], vfx, vfy, vfz)
+                kd[k : k + 3] = cfg.stance_kd
+                self._was_stance[i] = True
+                continue
+            if self._was_stance[i]:
+                self._swing_start[i] = feet_w[i]
+                self._was_stance[i] = False
+            ph = (legs[i] - duty) / (1.0 - duty)
+            t_left = (1.0 - ph) * swing_dur
+            # nominal foot (below the hip) at touchdown, the body moving with the commanded twist
+            c2, s2 = math.cos(yaw + wz * t_left), math.sin(yaw + wz * t_left)
+            nx, ny = self._nominal_xy[i]
+            ux, uy = c2 * nx - s2 * ny, s2 * nx + c2 * ny
+            hx = px + vcx * t_left + ux
+            hy = py + vcy * t_left + uy
+            fbx_ = max(-lim, min(lim, cfg.raibert_gain * (lvx - vcx)))
+            fby_ = max(-lim, min(lim, cfg.raibert_gain * (lvy - vcy)))
+            # half a stance of the hip's travel under the commanded twist, plus feedback
+            tgx = hx + half_stance * (vcx - wz * uy) + fbx_
+            tgy = hy + half_stance * (vcy + wz * ux) + fby_
+            sx, sy_, sz = self._swing_start[i]
+            # horizontal progress completes a little before touchdown
+            hs, dhs = _smoothstep(ph / 0.85)
+            rate = 1.0 / (0.85 * swing_dur)
+            gx = sx + (tgx - sx) * hs
+            gy = sy_ + (tgy - sy_) * hs
+            gvx = (tgx - sx) * dhs * rate
+            gvy = (tgy - sy_) * dhs * rate
+            apex = TOE_RADIUS + cfg.swing_height
+            if ph < 0.5:
+                zs, dzs = _smoothstep(2.0 * ph)
+                gz = sz + (apex - sz) * zs
+                gvz = (apex - sz) * dzs * 2.0 / swing_dur
+            else:
+                end = TOE_RADIUS - cfg.touchdown_depth
+                zs, dzs = _smoothstep(2.0 * ph - 1.0)
+                gz = apex + (end - apex) * zs
+                gvz = (end - apex) * dzs * 2.0 / swing_dur
+            # target and its velocity relative to the moving base, in the base frame
+            dx, dy, dz = gx - px, gy - py, gz - pz
+            bx_ = r00 * dx + r10 * dy + r20 * dz
+            by_ = r01 * dx + r11 * dy + r21 * dz
+            bz_ = r02 * dx + r12 * dy + r22 * dz
+            ex_, ey_, ez_ = gvx - lvx, gvy - lvy, gvz - lvz
+            tvx = r00 * ex_ + r10 * ey_ + r20 * ez_ - (wby * bz_ - wbz * by_)
+            tvy = r01 * ex_ + r11 * ey_ + r21 * ez_ - (wbz * bx_ - wbx * bz_)
+            tvz = r02 * ex_ + r12 * ey_ + r22 * ez_ - (wbx * by_ - wby * bx_)
+            qa, qb, qc = leg_ik(i, bx_, by_, bz_)
+            q_des[k] = min(JOINT_UPPER[k], max(JOINT_LOWER[k], qa))
+            q_des[k + 1] = min(JOINT_UPPER[k + 1], max(JOINT_LOWER[k + 1], qb))
+            q_des[k + 2] = min(JOINT_UPPER[k + 2], max(JOINT_LOWER[k + 2], qc))
+            dq_des[k : k + 3] = solve3(s.jac[i], tvx, tvy, tvz)
+            kp[k : k + 3] = cfg.swing_kp
+            kd[k : k + 3] = cfg.swing_kd
+        self.phase = (self.phase + dt / cfg.period_s) % 1.0
+        return JointCommand(q_des=q_des, dq_des=dq_des, kp=kp, kd=kd, tau_ff=tau_ff)
+
