@@ -6,7 +6,8 @@ same step and substeps, with per tick the same pybullet state reads (joint state
 twist, contact points) and no controller. Generation: :func:`generate_fn` -- by default one trot
 episode (simulation, expert, state assembly into an Episode); swap in a function that also writes,
 e.g. ``bench(generate=my_generate_and_write)``. The two run alternately in the same process, best
-of ``--repeats``, so a shared machine slows both alike. For reference it also times the A1
+of ``--repeats``, timed by wall clock and by this process's CPU time (steadier when the machine is
+shared). For reference it also times the A1
 standing on pybullet's own position motors, whose constraint rows make each step far dearer.
 
 Run: ``python benchmarks/bench_trot.py [--ticks 8000 --repeats 3]``.
@@ -85,29 +86,37 @@ def generate_fn(ticks: int, config: TrotConfig | None = None) -> int:
     return len(simulate_trot_episode(seed=0, ticks=ticks, config=cfg))
 
 
-def _rate(fn: Callable[[], int]) -> float:
-    t0 = time.perf_counter()
+def _rates(fn: Callable[[], int]) -> tuple[float, float]:
+    """Ticks per wall-clock second and per CPU second of this process."""
+    w0, c0 = time.perf_counter(), time.process_time()
     done = fn()
-    return done / (time.perf_counter() - t0)
+    return done / (time.perf_counter() - w0), done / (time.process_time() - c0)
 
 
 def bench(ticks: int = 8000, repeats: int = 3, generate: Callable[[int], int] = generate_fn) -> dict[str, float]:
-    """Best-of-``repeats`` ticks/s of bare stepping and of ``generate``, and their ratio."""
+    """Best-of-``repeats`` ticks/s of bare stepping and of ``generate`` and their ratio, per wall-clock
+    second and per CPU second (the latter is steadier on a machine shared with other work)."""
+    if repeats < 1 or ticks < 1:
+        raise ValueError("ticks and repeats must be positive")
     torques, final = record_trot(ticks)
     replayed = bare_fn(torques)[1]
     if not np.array_equal(final, replayed):
         raise RuntimeError(f"torque replay diverged from the recorded trot: {final} vs {replayed}")
-    bare = full = motors = 0.0
+    bare = [0.0, 0.0]
+    full = [0.0, 0.0]
     for _ in range(repeats):
-        bare = max(bare, _rate(lambda: bare_fn(torques)[0]))
-        full = max(full, _rate(lambda: generate(ticks)))
-    motors = _rate(lambda: position_motor_fn(ticks // 4)) if repeats else 0.0
+        for best, rates in ((bare, _rates(lambda: bare_fn(torques)[0])), (full, _rates(lambda: generate(ticks)))):
+            best[0], best[1] = max(best[0], rates[0]), max(best[1], rates[1])
+    motors = _rates(lambda: position_motor_fn(ticks // 4))[0]
     return {
         "ticks": ticks,
-        "bare_ticks_per_s": round(bare, 1),
-        "generate_ticks_per_s": round(full, 1),
-        "ratio": round(full / bare, 3),
-        "generate_realtime_factor": round(full / QuadrupedSimConfig().rate_hz, 2),
+        "bare_ticks_per_s": round(bare[0], 1),
+        "generate_ticks_per_s": round(full[0], 1),
+        "ratio": round(full[0] / bare[0], 3),
+        "bare_ticks_per_cpu_s": round(bare[1], 1),
+        "generate_ticks_per_cpu_s": round(full[1], 1),
+        "ratio_cpu": round(full[1] / bare[1], 3),
+        "generate_realtime_factor": round(full[0] / QuadrupedSimConfig().rate_hz, 2),
         "position_motor_standing_ticks_per_s": round(motors, 1),
     }
 

@@ -39,7 +39,9 @@ def _arm_messages(ts, n: int, rate_hz: float, t0_ns: int = 1_000_000_000):
     names = [ARM.joint_names[i] for i in order]
     for k in range(n):
         t = t0_ns + int(k * 1e9 / rate_hz)
-        hdr = Header(stamp=Time(sec=t // 10**9, nanosec=t % 10**9), frame_id="base")
+        stamp = Time(sec=t // 10**9, nanosec=t % 10**9)
+        hdr = Header(seq=k, stamp=stamp, frame_id="base") if "seq" in Header.__dataclass_fields__ else \
+            Header(stamp=stamp, frame_id="base")
         q = np.array([0.1 * i + 0.01 * k for i in range(7)])
         yield "/joint_states", t, JointState(header=hdr, name=names, position=q[order], velocity=q[order] * 0,
                                              effort=np.zeros(0))
@@ -63,14 +65,13 @@ def _write_rosbag2(path: Path, n: int = 60) -> Path:
 
 def _write_rosbag1(path: Path, n: int = 60) -> Path:
     ts = get_typestore(Stores.ROS1_NOETIC)
-    ts2 = get_typestore(Stores.ROS2_HUMBLE)
     with Writer1(path) as w:
         conns = {}
-        for topic, t, msg in _arm_messages(ts2, n, 50.0):
+        for topic, t, msg in _arm_messages(ts, n, 50.0):
             typ = msg.__msgtype__
             if topic not in conns:
                 conns[topic] = w.add_connection(topic, typ, typestore=ts)
-            w.write(conns[topic], t, ts.cdr_to_ros1(ts2.serialize_cdr(msg, typ), typ))
+            w.write(conns[topic], t, ts.serialize_ros1(msg, typ))
     return path
 
 

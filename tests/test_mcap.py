@@ -184,14 +184,20 @@ def test_failed_write_leaves_no_file(tmp_path: Path, quad: Episode, quad_file: P
     target = tmp_path / "out.mcap"
     target.write_bytes(quad_file.read_bytes())
 
-    class Failing(mcap_writer.zstandard.ZstdCompressor):
-        calls = 0
+    real = mcap_writer.zstandard.ZstdCompressor
 
-        def compress(self, data):  # noqa: ANN001
-            Failing.calls += 1
-            if Failing.calls == 2:
+    class Failing:
+        """A real compressor that fails on the second chunk, as a full disk would mid-file."""
+
+        def __init__(self, **kw: int) -> None:
+            self.inner = real(**kw)
+            self.calls = 0
+
+        def compress(self, data: memoryview) -> bytes:
+            self.calls += 1
+            if self.calls == 2:
                 raise OSError("disk full")
-            return super().compress(data)
+            return self.inner.compress(data)
 
     monkeypatch.setattr(mcap_writer.zstandard, "ZstdCompressor", Failing)
     with pytest.raises(OSError, match="disk full"):
@@ -272,7 +278,7 @@ def test_non_ros2_profile(tmp_path: Path) -> None:
         read_columns(path)
     with pytest.raises(FormatError, match="profile"):
         read_episode(path, ARM)
-    assert [p.split(": ", 1)[1] for p in check_mcap(path)] == ["profile is '', expected 'ros2'"]
+    assert check_mcap(path) == ["profile is '', expected 'ros2'"]
 
 
 def test_variable_layout_falls_back_to_rosbags(tmp_path: Path) -> None:
@@ -286,6 +292,11 @@ def test_variable_layout_falls_back_to_rosbags(tmp_path: Path) -> None:
     assert cols["stamp"].tolist() == [k * 10**9 for k in range(4)]
     assert cols["point"].tolist() == [[float(k), -0.0, 1.5] for k in range(4)]
     assert np.signbit(cols["point"][:, 1]).all()
+
+    # same record sizes, different frame ids: the constant-byte check sends it to rosbags too
+    _plain_mcap(path, "ros2", ["base", "odom", "base"])
+    cols = read_topic(path, "/goal")
+    assert not cols.fixed and cols["header.frame_id"].tolist() == ["base", "odom", "base"]
 
 
 def _write_variant(path: Path, episode: Episode, replace_topic: str | None = None, data: TopicData | None = None,
@@ -370,3 +381,13 @@ def test_rosbags_written_file_reads_vectorised(tmp_path: Path, quad: Episode) ->
         for name, values in cols.items():
             assert np.array_equal(theirs[topic][name], values), (topic, name)
     assert read_episode(mcap_file, QUADRUPED).equals(short)
+
+
+def test_message_index_bytes_match_the_mcap_record() -> None:
+    from mcap.data_stream import RecordBuilder
+    from mcap.records import MessageIndex
+
+    times, offsets = np.array([0, 2500000, 5000000], dtype=np.int64), np.array([0, 1579, 3158], dtype=np.int64)
+    builder = RecordBuilder()
+    MessageIndex(channel_id=7, records=list(zip(times.tolist(), offsets.tolist(), strict=True))).write(builder)
+    assert mcap_writer._message_index(7, times, offsets) == builder.end()

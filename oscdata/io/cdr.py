@@ -25,7 +25,8 @@ from ..errors import DataError, FormatError
 #: CDR encapsulation header: representation id CDR_LE, options 0.
 ENCAPSULATION_LE = b"\x00\x01\x00\x00"
 
-_DTYPES: dict[str, str] = {
+#: numpy dtype of each CDR primitive (little-endian).
+PRIMITIVE_DTYPES: dict[str, str] = {
     "bool": "?",
     "byte": "u1",
     "char": "u1",
@@ -67,14 +68,15 @@ class Slot:
         return self.dtype.itemsize * int(np.prod(self.shape, dtype=np.int64))
 
 
-def _uniform_members(store: Typestore, typename: str) -> tuple[str, int] | None:
-    """(primitive, count) when a struct has at least two members, all of one primitive type."""
+def uniform_members(store: Typestore, typename: str) -> tuple[str, int] | None:
+    """(primitive, count) when a struct has at least two members, all of one primitive type
+    (``Vector3``, ``Point``, ``Quaternion``): such structs are one vector slot."""
     fields = store.get_msgdef(typename).fields
     kinds = {desc[1][0] if desc[0] == Nodetype.BASE else None for _, desc in fields}
     if len(fields) < 2 or len(kinds) != 1:
         return None
     (kind,) = kinds
-    if kind is None or kind not in _DTYPES:
+    if kind is None or kind not in PRIMITIVE_DTYPES:
         return None
     return kind, len(fields)
 
@@ -88,9 +90,9 @@ class _Walker:
         self.constants: dict[str, object] = {}
 
     def slot(self, name: str, pos: int, kind: str, shape: tuple[int, ...]) -> None:
-        if kind not in _DTYPES:
+        if kind not in PRIMITIVE_DTYPES:
             raise DataError(f"field {name}: CDR type {kind} has no fixed-layout representation")
-        self.slots.append(Slot(name, 4 + pos, np.dtype(_DTYPES[kind]), shape))
+        self.slots.append(Slot(name, 4 + pos, np.dtype(PRIMITIVE_DTYPES[kind]), shape))
 
     def message(self, typename: str, message: object, pos: int, prefix: str) -> int:
         store = self.store
@@ -102,7 +104,7 @@ class _Walker:
             val = getattr(message, fname)
             path = prefix + fname
             if desc[0] == Nodetype.NAME:
-                uniform = _uniform_members(store, desc[1])
+                uniform = uniform_members(store, desc[1])
                 if uniform:
                     kind, count = uniform
                     self.slot(path, pos, kind, (count,))
@@ -173,7 +175,7 @@ class _Walker:
         return pos
 
     def item(self, typename: str, value: object, pos: int, path: str) -> int:
-        uniform = _uniform_members(self.store, typename)
+        uniform = uniform_members(self.store, typename)
         if uniform:
             kind, count = uniform
             self.slot(path, pos, kind, (count,))
@@ -206,6 +208,8 @@ class FixedLayout:
         self.template = np.frombuffer(reference, dtype=np.uint8).copy()
         #: True for bytes that are the same in every message of the channel.
         self.constant_mask = ~variable
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], self.constant_mask.view(np.int8), [0]])))
+        self._constant_runs = list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
         self.dtype = self.record_dtype(0, "")
 
     def default(self, name: str) -> np.ndarray:
@@ -257,8 +261,11 @@ class FixedLayout:
         rows = self._rows(payloads)
         if not len(rows):
             return -1
-        bad = np.flatnonzero((rows[:, self.constant_mask] != self.template[self.constant_mask]).any(axis=1))
-        return int(bad[0]) if len(bad) else -1
+        bad = np.zeros(len(rows), dtype=bool)
+        for a, b in self._constant_runs:
+            bad |= (rows[:, a:b] != self.template[a:b]).any(axis=1)
+        hits = np.flatnonzero(bad)
+        return int(hits[0]) if len(hits) else -1
 
     def _rows(self, payloads: np.ndarray | bytes) -> np.ndarray:
         rows = np.frombuffer(payloads, dtype=np.uint8) if isinstance(payloads, bytes | bytearray | memoryview) \

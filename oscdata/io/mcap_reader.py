@@ -42,7 +42,7 @@ from rosbags.typesys.store import Typestore
 
 from ..errors import DataError, FormatError
 from ..layout import Episode, Layout
-from .cdr import _DTYPES, FixedLayout, _uniform_members
+from .cdr import PRIMITIVE_DTYPES, FixedLayout, uniform_members
 from .mcap_writer import EPISODE_METADATA, MAGIC, MESSAGE_HEADER, PROFILE
 from .msgtypes import typestore_for_schemas
 from .topics import TopicSpec, topic_table
@@ -238,7 +238,7 @@ class McapFile:
             if op == 0 or pos + 9 + length > size:
                 broke = pos
                 break
-            body = mm[pos + 9:pos + 9 + length]
+            body = mm[pos + 9:pos + 9 + length] if op in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA) else b""
             if op == Opcode.SCHEMA:
                 s = _parse(Schema, body)
                 self.schemas.setdefault(s.id, s)
@@ -439,7 +439,7 @@ def _message_fields(store: Typestore, typename: str, msg: object, prefix: str, o
 
 
 def _struct_fields(store: Typestore, typename: str, val: object, path: str, out: dict, kinds: dict) -> None:
-    if _uniform_members(store, typename):
+    if uniform_members(store, typename):
         out[path] = np.array([getattr(val, n) for n, _ in store.get_msgdef(typename).fields])
         kinds[path] = "array"
     else:
@@ -447,8 +447,8 @@ def _struct_fields(store: Typestore, typename: str, val: object, path: str, out:
 
 
 def _column(values: list, kind: str | None) -> np.ndarray:
-    if kind in _DTYPES and all(v is not None for v in values):
-        return np.array(values, dtype=np.dtype(_DTYPES[kind]).newbyteorder("="))
+    if kind in PRIMITIVE_DTYPES and all(v is not None for v in values):
+        return np.array(values, dtype=np.dtype(PRIMITIVE_DTYPES[kind]).newbyteorder("="))
     try:
         arr = np.array(values)
         if arr.dtype != object and arr.shape[:1] == (len(values),):
@@ -456,12 +456,26 @@ def _column(values: list, kind: str | None) -> np.ndarray:
     except ValueError:
         pass
     out = np.empty(len(values), dtype=object)
-    out[:] = values
+    for i, v in enumerate(values):
+        out[i] = v
     return out
 
 
+_HEAD = np.dtype([("op", "u1"), ("length", "<u8"), ("cid", "<u2"), ("seq", "<u4"), ("log", "<u8"), ("pub", "<u8")])
+
+
+def _rows(data: np.ndarray, offsets: np.ndarray, width: int) -> np.ndarray:
+    """``(m, width)`` bytes starting at each offset: a strided view where the offsets are evenly spaced."""
+    steps = np.diff(offsets)
+    if not len(steps) or ((steps == steps[0]).all() and steps[0] >= width):
+        step = int(steps[0]) if len(steps) else width
+        return np.lib.stride_tricks.as_strided(data[int(offsets[0]):], shape=(len(offsets), width),
+                                               strides=(step, 1), writeable=False)
+    return data[offsets[:, None] + np.arange(width)]
+
+
 class _ChannelReader:
-    def __init__(self, f: McapFile, cid: int, store: Typestore, generic: bool) -> None:
+    def __init__(self, f: McapFile, cid: int, store: Typestore, generic: bool, total: int) -> None:
         self.f = f
         self.cid = cid
         self.channel = f.channels[cid]
@@ -471,11 +485,15 @@ class _ChannelReader:
                               f"{self.channel.message_encoding!r}, expected 'cdr'")
         self.store = store
         self.generic = generic
+        self.total = total
         self.layout: FixedLayout | None = None
-        self.parts: list[tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]] = []
+        self.record: np.dtype | None = None
+        self.out: dict[str, np.ndarray] = {}
+        self.log = np.empty(total, dtype=np.int64)
+        self.pub = np.empty(total, dtype=np.int64)
+        self.filled = 0
         self.messages: list[dict] = []
         self.kinds: dict[str, str] = {}
-        self.times: list[tuple[np.ndarray, np.ndarray]] = []
 
     def _decode(self, payload: bytes, where: str) -> object:
         try:
@@ -485,67 +503,64 @@ class _ChannelReader:
                               f"{self.msgtype}: {exc}") from None
 
     def add(self, data: np.ndarray, offsets: np.ndarray, chunk_at: int) -> None:
-        if not len(offsets):
+        m = len(offsets)
+        if not m:
             return
-        if offsets.max() + MESSAGE_HEADER > len(data):
+        if offsets.min() < 0 or offsets.max() + MESSAGE_HEADER > len(data):
             raise FormatError(f"{self.f.path}: message index of chunk at byte {chunk_at} points past the chunk")
-        if self.generic:
-            self._add_generic(data, offsets, chunk_at)
-            return
-        heads = data[offsets[:, None] + np.arange(MESSAGE_HEADER)].view(
-            np.dtype([("op", "u1"), ("length", "<u8"), ("cid", "<u2"), ("seq", "<u4"),
-                      ("log", "<u8"), ("pub", "<u8")]))[:, 0]
+        if self.filled + m > self.total:
+            raise FormatError(f"{self.f.path}: {self.channel.topic} has more messages than its indexes say")
+        heads = _rows(data, offsets, MESSAGE_HEADER).view(_HEAD)[:, 0]
         if (heads["op"] != Opcode.MESSAGE).any() or (heads["cid"] != self.cid).any():
             raise FormatError(f"{self.f.path}: message index of chunk at byte {chunk_at} does not point at "
                               f"messages of {self.channel.topic}")
-        if (heads["length"] + 9 + offsets > len(data)).any():
+        if (heads["length"].astype(np.int64) + 9 + offsets > len(data)).any():
             raise FormatError(f"{self.f.path}: message record runs past the end of the chunk at byte {chunk_at}")
+        span = slice(self.filled, self.filled + m)
+        self.log[span] = heads["log"]
+        self.pub[span] = heads["pub"]
+        if self.generic:
+            self._add_generic(data, offsets, heads["length"], chunk_at)
+        else:
+            self._add_fixed(data, offsets, heads["length"], chunk_at, span)
+        self.filled += m
+
+    def _add_fixed(self, data: np.ndarray, offsets: np.ndarray, lengths: np.ndarray, chunk_at: int,
+                   span: slice) -> None:
         if self.layout is None:
             start = int(offsets[0])
-            payload = data[start + MESSAGE_HEADER:start + 9 + int(heads["length"][0])].tobytes()
+            payload = data[start + MESSAGE_HEADER:start + 9 + int(lengths[0])].tobytes()
             example = self._decode(payload, f"at chunk byte {start} of chunk {chunk_at}")
             try:
                 self.layout = FixedLayout(self.store, self.msgtype, example)
             except (DataError, FormatError):
                 raise _Fallback(self.cid) from None
+            self.record = self.layout.record_dtype(MESSAGE_HEADER, "")
+            self.out = {name: np.empty((self.total, *s.shape), dtype=s.dtype.newbyteorder("="))
+                        for name, s in self.layout.slots.items()}
         layout = self.layout
         size = MESSAGE_HEADER + layout.size
-        if (heads["length"] != size - 9).any():
+        if (lengths != size - 9).any():
             raise _Fallback(self.cid)
-        steps = np.diff(offsets)
-        if len(steps) and (steps == steps[0]).all() and steps[0] >= size:
-            rows = np.lib.stride_tricks.as_strided(data[offsets[0]:], shape=(len(offsets), size),
-                                                   strides=(int(steps[0]), 1), writeable=False)
-        else:
-            rows = data[offsets[:, None] + np.arange(size)]
-        payloads = rows[:, MESSAGE_HEADER:]
-        if layout.first_mismatch(payloads) >= 0:
+        rows = _rows(data, offsets, size)
+        if layout.first_mismatch(rows[:, MESSAGE_HEADER:]) >= 0:
             raise _Fallback(self.cid)
-        view = rows.view(layout.record_dtype(MESSAGE_HEADER, "")).reshape(len(rows))
-        slots = {name: view[name].astype(s.dtype.newbyteorder("=")) for name, s in layout.slots.items()}
-        self.parts.append((heads["log"].astype(np.int64), heads["pub"].astype(np.int64), slots))
+        view = rows.view(self.record)[:, 0]
+        for name, out in self.out.items():
+            out[span] = view[name]
 
-    def _add_generic(self, data: np.ndarray, offsets: np.ndarray, chunk_at: int) -> None:
-        buf = data
-        logs, pubs = [], []
-        for off in offsets.tolist():
-            op, length, cid, _, log, pub = struct.unpack_from("<BQHIQQ", buf, off)
-            if op != Opcode.MESSAGE or cid != self.cid or off + 9 + length > len(data):
-                raise FormatError(f"{self.f.path}: message index of chunk at byte {chunk_at} does not point at "
-                                  f"a message of {self.channel.topic} (chunk byte {off})")
-            msg = self._decode(bytes(buf[off + MESSAGE_HEADER:off + 9 + length]),
+    def _add_generic(self, data: np.ndarray, offsets: np.ndarray, lengths: np.ndarray, chunk_at: int) -> None:
+        for off, length in zip(offsets.tolist(), lengths.tolist(), strict=True):
+            msg = self._decode(data[off + MESSAGE_HEADER:off + 9 + length].tobytes(),
                                f"at chunk byte {off} of chunk {chunk_at}")
             flat: dict = {}
             _message_fields(self.store, self.msgtype, msg, "", flat, self.kinds)
             self.messages.append(flat)
-            logs.append(log)
-            pubs.append(pub)
-        self.times.append((np.array(logs, dtype=np.int64), np.array(pubs, dtype=np.int64)))
 
     def result(self) -> _Raw:
+        n = self.filled
+        logs, pubs = self.log[:n], self.pub[:n]
         if self.generic or self.layout is None:
-            logs = np.concatenate([t[0] for t in self.times]) if self.times else np.zeros(0, np.int64)
-            pubs = np.concatenate([t[1] for t in self.times]) if self.times else np.zeros(0, np.int64)
             keys: dict[str, None] = {}
             for m in self.messages:
                 keys.update(dict.fromkeys(m))
@@ -554,13 +569,10 @@ class _ChannelReader:
             slots = {k: v for k, v in cols.items() if k not in consts}
             raw = _Raw(self.msgtype, False, logs, pubs, slots, consts)
         else:
-            logs = np.concatenate([p[0] for p in self.parts])
-            pubs = np.concatenate([p[1] for p in self.parts])
-            slots = {name: np.concatenate([p[2][name] for p in self.parts]) for name in self.layout.slots}
-            n = len(logs)
+            slots = {name: out[:n] for name, out in self.out.items()}
             consts = {k: np.broadcast_to(np.array(v), (n, *np.shape(v))) for k, v in self.layout.constants.items()}
             raw = _Raw(self.msgtype, True, logs, pubs, slots, consts)
-        if len(raw) > 1 and (np.diff(raw.log_time) < 0).any():
+        if n > 1 and (np.diff(raw.log_time) < 0).any():
             order = np.argsort(raw.log_time, kind="stable")
             raw = _Raw(raw.msgtype, raw.fixed, raw.log_time[order], raw.publish_time[order],
                        {k: v[order] for k, v in raw.slots.items()}, {k: v[order] for k, v in raw.constants.items()})
@@ -571,26 +583,38 @@ def _read_raw(f: McapFile, cids: list[int], start_ns: int | None, end_ns: int | 
               generic: set[int]) -> dict[int, _Raw]:
     lo = -(2**63) if start_ns is None else int(start_ns)
     hi = 2**63 - 1 if end_ns is None else int(end_ns)
-    store = f.typestore()
-    readers = {cid: _ChannelReader(f, cid, store, cid in generic) for cid in cids}
     wanted = set(cids)
-    for chunk in f.chunks:
-        if chunk.end_time < lo or chunk.start_time >= hi:
-            continue
-        if chunk.index_offsets is not None and not wanted & chunk.index_offsets.keys():
-            continue
+    chunks = [c for c in f.chunks if c.end_time >= lo and c.start_time < hi
+              and (c.index_offsets is None or wanted & c.index_offsets.keys())]
+    # first pass, over the message indexes only: how many messages each channel gets
+    totals = dict.fromkeys(cids, 0)
+    rebuilt: dict[int, dict[int, tuple[np.ndarray, np.ndarray]]] = {}
+    for chunk in chunks:
+        if chunk.index_offsets is None:
+            rebuilt[chunk.offset] = f.message_index(chunk)
+        index = rebuilt.get(chunk.offset) or f.message_index(chunk)
+        inside = lo <= chunk.start_time and chunk.end_time < hi
+        for cid, (times, _) in index.items():
+            if cid in wanted:
+                totals[cid] += len(times) if inside else int(((times >= lo) & (times < hi)).sum())
+    loose = np.array(f.loose, dtype=np.int64).reshape(-1, 3)
+    loose = loose[(loose[:, 1] >= lo) & (loose[:, 1] < hi)]
+    for cid in cids:
+        totals[cid] += int((loose[:, 0] == cid).sum())
+    store = f.typestore()
+    readers = {cid: _ChannelReader(f, cid, store, cid in generic, totals[cid]) for cid in cids}
+    for chunk in chunks:
         data = f.chunk_records(chunk)
-        for cid, (times, offsets) in f.message_index(chunk, data).items():
-            if cid not in wanted:
-                continue
-            keep = (times >= lo) & (times < hi)
-            readers[cid].add(data, offsets[keep] if not keep.all() else offsets, chunk.offset)
-    if f.loose:
-        loose = np.array(f.loose, dtype=np.int64)
+        index = rebuilt.get(chunk.offset) or f.message_index(chunk)
+        inside = lo <= chunk.start_time and chunk.end_time < hi
+        for cid, (times, offsets) in index.items():
+            if cid in wanted:
+                readers[cid].add(data, offsets if inside else offsets[(times >= lo) & (times < hi)], chunk.offset)
+    if len(loose):
         whole = np.frombuffer(f.mm, dtype=np.uint8)
         for cid in cids:
-            sel = loose[(loose[:, 0] == cid) & (loose[:, 1] >= lo) & (loose[:, 1] < hi)]
-            readers[cid].add(whole, sel[:, 2], 0)
+            readers[cid].add(whole, loose[loose[:, 0] == cid, 2], 0)
+        del whole
     return {cid: r.result() for cid, r in readers.items()}
 
 
@@ -841,35 +865,44 @@ def _check_records(data: bytes, at: int, index: dict[int, tuple[np.ndarray, np.n
     return counts, int(allt.min()), int(allt.max())
 
 
+def _crc_of(mm: mmap.mmap, lo: int, hi: int) -> int:
+    """CRC-32 of ``mm[lo:hi]`` without copying it."""
+    with memoryview(mm) as whole, whole[lo:hi] as part:
+        return zlib.crc32(part)
+
+
 def check_mcap(path: str | Path) -> list[str]:
     """One line per integrity problem: magic, record bounds, CRCs of chunks, data section and summary,
-    chunk and message index consistency, and message counts against the statistics. Empty when sound."""
+    chunk and message index consistency, and message counts against the statistics. Empty when sound.
+
+    Lines name byte offsets within the file, not the file itself (the caller knows which file it asked about).
+    """
     path = Path(path)
     try:
         size = path.stat().st_size
         fh = open(path, "rb")  # noqa: SIM115 - closed by the with below
     except OSError as exc:
-        return [f"{path}: cannot open: {exc.strerror}"]
+        return [f"cannot open: {exc.strerror}"]
     with fh:
         if size == 0:
-            return [f"{path}: empty file"]
+            return ["empty file"]
         mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
         try:
-            return _check(path, mm, size)
+            return _check(mm, size)
         finally:
             with contextlib.suppress(BufferError):
                 mm.close()
 
 
-def _check(path: Path, mm: mmap.mmap, size: int) -> list[str]:
+def _check(mm: mmap.mmap, size: int) -> list[str]:
     problems: list[str] = []
     if mm[:min(8, size)] != MAGIC[:min(8, size)] or size < 8:
-        return [f"{path}: bad leading magic: not an MCAP file"]
+        return ["bad leading magic: not an MCAP file"]
     if size < 17 or mm[8] != Opcode.HEADER:
-        return [f"{path}: no header record after the magic"]
+        return ["no header record after the magic"]
     (hlen,) = struct.unpack_from("<Q", mm, 9)
     if 17 + hlen > size:
-        return [f"{path}: header record runs past the end of the file"]
+        return ["header record runs past the end of the file"]
     header = _parse(Header, mm[17:17 + hlen])
     if header.profile != PROFILE:
         problems.append(f"profile is {header.profile!r}, expected 'ros2'")
@@ -903,7 +936,7 @@ def _check(path: Path, mm: mmap.mmap, size: int) -> list[str]:
         if op == 0:
             problems.append(f"invalid opcode 0x00 at byte {pos}")
             break
-        body = mm[pos + 9:pos + 9 + length]
+        body = mm[pos + 9:pos + 9 + length] if op in (Opcode.SCHEMA, Opcode.CHANNEL) else b""
         try:
             if op == Opcode.SCHEMA:
                 s = _parse(Schema, body)
@@ -929,7 +962,7 @@ def _check(path: Path, mm: mmap.mmap, size: int) -> list[str]:
             elif op == Opcode.DATA_END:
                 data_end = pos
                 (crc,) = struct.unpack_from("<I", mm, pos + 9)
-                if crc and crc != zlib.crc32(mm[:pos]):
+                if crc and crc != _crc_of(mm, 0, pos):
                     problems.append(f"data section CRC mismatch (data end at byte {pos})")
                 break
             elif op == Opcode.FOOTER:
@@ -982,7 +1015,7 @@ def _check(path: Path, mm: mmap.mmap, size: int) -> list[str]:
     if footer is not None and footer.summary_start:
         problems += _check_summary(mm, footer, footer_at, chunks, schemas, channels, counts, start, end,
                                    metadata_count)
-    return [f"{path}: {p}" for p in problems]
+    return problems
 
 
 def _check_summary(mm: mmap.mmap, footer: Footer, footer_at: int, chunks: list[_ScannedChunk],
@@ -990,7 +1023,7 @@ def _check_summary(mm: mmap.mmap, footer: Footer, footer_at: int, chunks: list[_
                    start: int | None, end: int | None, metadata_count: int) -> list[str]:
     problems: list[str] = []
     lo = footer.summary_start
-    if footer.summary_crc and zlib.crc32(mm[lo:footer_at + 25]) != footer.summary_crc:
+    if footer.summary_crc and _crc_of(mm, lo, footer_at + 25) != footer.summary_crc:
         problems.append("summary CRC mismatch")
     ops: dict[int, int] = {}
     statistics: Statistics | None = None

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import OscError
 from ..layout.arm import ARM
-from .arm_ik import BASE_BODY, GRIP_SITE, GRIPPER_DOWN, HOME_QPOS, import_robosuite_quietly
+from .arm_ik import ARM_JOINTS, BASE_BODY, GRIP_SITE, GRIPPER_DOWN, HOME_QPOS, import_robosuite_quietly
 
 import_robosuite_quietly()
 
@@ -110,7 +110,6 @@ class _ReachTask(ManipulationEnv):
         self.table_offset = np.array((0.0, 0.0, config.table_height))
         self.goal_world = np.zeros(3)
         self.contact_count = 0
-        self._contact_ready = False
         super().__init__(**kwargs)
 
     def _load_model(self) -> None:
@@ -132,7 +131,6 @@ class _ReachTask(ManipulationEnv):
         self.robot_geom_mask = np.array([n.startswith(("robot0_", "gripper0_")) for n in names])
         self.table_geom_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, TABLE_GEOM)
         self.goal_mocap_id = int(m.body_mocapid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, GOAL_BODY)])
-        self._contact_ready = True
 
     def _setup_observables(self) -> OrderedDict:
         return OrderedDict()
@@ -146,7 +144,7 @@ class _ReachTask(ManipulationEnv):
         super()._pre_action(action, policy_step)
         # step1 has just run collision detection for this physics step
         d = self.sim.data._data
-        if self._contact_ready and d.ncon:
+        if d.ncon:
             g1 = d.contact.geom1
             g2 = d.contact.geom2
             tid = self.table_geom_id
@@ -193,10 +191,11 @@ class ReachEnv:
         m = self.model
         self._site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, GRIP_SITE)
         self._base = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, BASE_BODY)
-        self._qadr = np.array(self.robot._ref_arm_joint_pos_indexes)
-        self._vadr = np.array(self.robot._ref_arm_joint_vel_indexes)
-        self.lower = m.jnt_range[self.robot.arm_joint_indexes, 0].copy()
-        self.upper = m.jnt_range[self.robot.arm_joint_indexes, 1].copy()
+        joints = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in ARM_JOINTS]
+        self._qadr = m.jnt_qposadr[joints].copy()
+        self._vadr = m.jnt_dofadr[joints].copy()
+        self.lower = m.jnt_range[joints, 0].copy()
+        self.upper = m.jnt_range[joints, 1].copy()
         self.base_pos = self.data.xpos[self._base].copy()
         self.base_rot = self.data.xmat[self._base].reshape(3, 3).copy()
         center = self.data.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "robot0_right_center")]

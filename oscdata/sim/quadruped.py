@@ -210,9 +210,28 @@ class TickState:
         "feet", "jac", "forces", "contact", "body_contact", "push",
     )  # fmt: skip
 
-    def __init__(self, **values: object):
-        for k, v in values.items():
-            setattr(self, k, v)
+    def __init__(
+        self,
+        q: list[float],
+        dq: list[float],
+        pos: tuple[float, float, float],
+        quat: tuple[float, float, float, float],
+        rot: tuple[float, ...],
+        lin_w: tuple[float, float, float],
+        ang_w: tuple[float, float, float],
+        lin_b: tuple[float, float, float],
+        ang_b: tuple[float, float, float],
+        feet: list[float],
+        jac: list[tuple[float, ...]],
+        forces: list[float],
+        contact: list[bool],
+        body_contact: bool,
+        push: tuple[float, float, float],
+    ):
+        self.q, self.dq, self.pos, self.quat, self.rot = q, dq, pos, quat, rot
+        self.lin_w, self.ang_w, self.lin_b, self.ang_b = lin_w, ang_w, lin_b, ang_b
+        self.feet, self.jac, self.forces, self.contact = feet, jac, forces, contact
+        self.body_contact, self.push = body_contact, push
 
     @property
     def gravity(self) -> tuple[float, float, float]:
@@ -331,6 +350,8 @@ class QuadrupedSim:
         pb.resetBaseVelocity(robot, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=cid)
         for j, qj in zip(MOTOR_JOINTS, joint_pos, strict=True):
             pb.resetJointState(robot, j, float(qj), 0.0, physicsClientId=cid)
+        # refresh contact points so none from before the reset linger until the next step
+        pb.performCollisionDetection(physicsClientId=cid)
         self._push_force = (0.0, 0.0, 0.0)
         self._push_steps_left = 0
         self._joint_states = None
@@ -378,14 +399,15 @@ class QuadrupedSim:
         const = [p * a + d * b + f for p, a, d, b, f in zip(kp, cmd.q_des, kd, cmd.dq_des, cmd.tau_ff, strict=True)]
         gains = list(zip(const, kp, kd, TORQUE_LIMITS, strict=True))
         lowest = _LOWEST_LIMIT
-        log = self.torque_log
         n = self.config.substeps
-        total = [0.0] * _N_JOINTS
+        taus = []
         clipped = False
         mode = pb.TORQUE_CONTROL
         joints = MOTOR_JOINTS
-        for _ in range(n):
-            states = self._states()
+        states = self._states()
+        for sub in range(n):
+            if sub:
+                states = pb.getJointStates(robot, joints, physicsClientId=cid)
             tau = [c - p * s[0] - d * s[1] for (c, p, d, _), s in zip(gains, states, strict=True)]
             # cheap test against the smallest limit first; the exact one only when it fails
             if (max(tau) > lowest or min(tau) < -lowest) and any(
@@ -393,19 +415,19 @@ class QuadrupedSim:
             ):
                 clipped = True
                 tau = [min(g[3], max(-g[3], t)) for t, g in zip(tau, gains, strict=True)]
-            total = [a + t for a, t in zip(total, tau, strict=True)]
-            if log is not None:
-                log.append(tau)
+            taus.append(tau)
             pb.setJointMotorControlArray(robot, joints, mode, forces=tau, physicsClientId=cid)
             if self._push_steps_left:
                 pos, _ = pb.getBasePositionAndOrientation(robot, physicsClientId=cid)
                 pb.applyExternalForce(robot, -1, self._push_force, pos, pb.WORLD_FRAME, physicsClientId=cid)
                 self._push_steps_left -= 1
             pb.stepSimulation(physicsClientId=cid)
-            self._joint_states = None
+        self._joint_states = None
         self.ticks += 1
+        if self.torque_log is not None:
+            self.torque_log.extend(taus)
         inv_n = 1.0 / n
-        return [t * inv_n for t in total], clipped
+        return [sum(col) * inv_n for col in zip(*taus, strict=True)], clipped
 
     # sensing ---------------------------------------------------------------------------------
 
@@ -461,23 +483,9 @@ class QuadrupedSim:
             forces[k + 1] += fn * nrm[1] - f1 * d1[1] - f2 * d2[1]
             forces[k + 2] += fn * nrm[2] - f1 * d1[2] - f2 * d2[2]
         thr = self.config.contact_threshold_n
-        return TickState(
-            q=q,
-            dq=[s[1] for s in states],
-            pos=pos,
-            quat=quat,
-            rot=r,
-            lin_w=lin,
-            ang_w=ang,
-            lin_b=lin_b,
-            ang_b=ang_b,
-            feet=feet,
-            jac=jac,
-            forces=forces,
-            contact=[forces[2] > thr, forces[5] > thr, forces[8] > thr, forces[11] > thr],
-            body_contact=body,
-            push=self.push_force,
-        )
+        contact = [forces[2] > thr, forces[5] > thr, forces[8] > thr, forces[11] > thr]
+        dq = [s[1] for s in states]
+        return TickState(q, dq, pos, quat, r, lin, ang, lin_b, ang_b, feet, jac, forces, contact, body, self.push_force)
 
     def observe(self) -> dict[str, np.ndarray]:
         """The current state as a dict of QUADRUPED layout fields (see :meth:`TickState.layout_dict`)."""

@@ -61,7 +61,7 @@ class TrotExpertConfig:
     #: Touchdown target below the ground (m) so feet land on schedule.
     touchdown_depth: float = 0.01
     #: Raibert velocity-feedback gain (s).
-    raibert_gain: float = 0.08
+    raibert_gain: float = 0.1
     #: Limit on the feedback part of foot placement (m).
     placement_limit: float = 0.12
     swing_kp: tuple[float, float, float] = (60.0, 60.0, 60.0)
@@ -70,7 +70,8 @@ class TrotExpertConfig:
     # base acceleration gains (per unit error; the QP applies mass and inertia)
     kp_xy: float = 20.0
     kv_xy: float = 12.0
-    max_xy_error: float = 0.05
+    #: Bounds of the position reference's lead (m) along and across the heading.
+    max_position_error: tuple[float, float] = (0.05, 0.01)
     kp_z: float = 120.0
     kd_z: float = 15.0
     kp_roll_pitch: float = 150.0
@@ -83,7 +84,7 @@ class TrotExpertConfig:
     fz_min: float = 5.0
     fz_max: float = 180.0
     #: Weights of the wrench residual: force x, y, z, torque x, y, z.
-    wrench_weights: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 20.0, 20.0, 10.0)
+    wrench_weights: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 100.0, 100.0, 10.0)
     force_regularisation: float = 1e-4
     #: Fraction of the stance at its start and at its end over which the normal-force bound ramps.
     force_ramp: float = 0.08
@@ -128,8 +129,9 @@ class TrotExpert:
         self._yaw_ref = 0.0
         self._prev_cmd = (0.0, 0.0, 0.0)
         self._started = False
-        self._constraints: dict[int, np.ndarray] = {}
+        self._constraints: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._reg: dict[int, np.ndarray] = {}
+        #: Ground forces (world, leg-major x, y, z) the stance QP asked for at the last tick.
         self.last_forces = [0.0] * 12
 
     def leg_phases(self, phase: float | None = None) -> list[float]:
@@ -148,9 +150,9 @@ class TrotExpert:
 
     # QP --------------------------------------------------------------------------------------
 
-    def _qp_matrices(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """For ``n`` stance feet: the wrench-map template (identity force rows), the constraint
-        matrix ``C`` of ``C.T f >= b`` (friction pyramid, normal-force bounds) and its transpose."""
+    def _qp_matrices(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """For ``n`` stance feet: the wrench-map template (identity force rows) and the constraint
+        matrix ``C`` of ``C.T f >= b`` (friction pyramid, normal-force bounds)."""
         cached = self._constraints.get(n)
         if cached is None:
             mu = self.config.friction
@@ -161,7 +163,7 @@ class TrotExpert:
             template = np.zeros((6, 3 * n))
             for i in range(n):
                 template[0:3, 3 * i : 3 * i + 3] = np.eye(3)
-            cached = (template, cmat, np.ascontiguousarray(cmat.T))
+            cached = (template, cmat)
             self._constraints[n] = cached
             self._reg[n] = self.config.force_regularisation * np.eye(3 * n)
         return cached
@@ -171,12 +173,10 @@ class TrotExpert:
     ) -> np.ndarray:
         """Ground forces (n, 3, world) of ``n`` stance feet that best produce ``wrench``.
 
-        ``arms`` are the feet relative to the robot's centre of mass (world axes). The weighted
-        least-squares optimum is taken directly when it already satisfies the friction and force
-        bounds (then it is the QP's solution); otherwise quadprog solves the constrained problem.
+        ``arms`` are the feet relative to the robot's centre of mass (world axes).
         """
         n = len(arms)
-        template, cmat, cmat_t = self._qp_matrices(n)
+        template, cmat = self._qp_matrices(n)
         a = template.copy()
         a[3:] = [
             [v for rx, ry, rz in arms for v in (0.0, -rz, ry)],
@@ -191,11 +191,7 @@ class TrotExpert:
         bounds = []
         for hi in fz_max:
             bounds += (min(fz_min, hi), -hi, 0.0, 0.0, 0.0, 0.0)
-        b = np.array(bounds)
-        x = np.linalg.solve(g, rhs)
-        if (cmat_t @ x >= b).all():
-            return x.reshape(n, 3)
-        return quadprog.solve_qp(g, rhs, cmat, b)[0].reshape(n, 3)
+        return quadprog.solve_qp(g, rhs, cmat, np.array(bounds))[0].reshape(n, 3)
 
     # control ---------------------------------------------------------------------------------
 
@@ -226,13 +222,16 @@ class TrotExpert:
         afx = cy * dvx - sy * dvy - wz * vcy
         afy = sy * dvx + cy * dvy + wz * vcx
 
-        # bounded position reference: integral action on the velocity error
+        # bounded position reference (integral action on the velocity error), bounded per heading
+        # axis: a small lateral bound keeps a sideways push from being walked back afterwards
         rx_, ry_ = self._pos_ref[0] + vcx * dt, self._pos_ref[1] + vcy * dt
         ex, ey = rx_ - px, ry_ - py
-        norm = math.hypot(ex, ey)
-        if norm > cfg.max_xy_error:
-            scale = cfg.max_xy_error / norm
-            ex, ey = ex * scale, ey * scale
+        elon, elat = cy * ex + sy * ey, -sy * ex + cy * ey
+        lim_lon, lim_lat = cfg.max_position_error
+        if abs(elon) > lim_lon or abs(elat) > lim_lat:
+            elon = max(-lim_lon, min(lim_lon, elon))
+            elat = max(-lim_lat, min(lim_lat, elat))
+            ex, ey = cy * elon - sy * elat, sy * elon + cy * elat
             rx_, ry_ = px + ex, py + ey
         self._pos_ref = (rx_, ry_)
         ax = afx + cfg.kv_xy * (vcx - lvx) + cfg.kp_xy * ex

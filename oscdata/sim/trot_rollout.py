@@ -176,7 +176,7 @@ def simulate_trot_episode(
             state = sim.sense()
         # one row per tick; columns follow _COLUMNS
         rows = np.empty((n, _WIDTH))
-        twist = schedule.twist
+        twist = schedule.twist.tolist()
         clipped_ticks = 0
         fall_tick: int | None = None
         fall_reason: str | None = None
@@ -290,14 +290,14 @@ def _heading_twist(ep: Episode) -> np.ndarray:
 
 
 def _settled_mask(cmd: np.ndarray, push: np.ndarray, settle: int) -> np.ndarray:
-    """Ticks at least ``settle`` ticks after the last command change and after the last push."""
+    """Ticks ``settle`` or more ticks after the last command change and after the last push."""
     n = len(cmd)
     changed = np.zeros(n, dtype=bool)
     changed[1:] = np.any(cmd[1:] != cmd[:-1], axis=1)
     changed |= np.any(push != 0.0, axis=1)
     idx = np.arange(n)
     last = np.maximum.accumulate(np.where(changed, idx, -(settle + 1)))
-    return idx - last > settle
+    return idx - last >= settle
 
 
 def trot_quality(episodes: list[Episode], settle_s: float = 0.5) -> dict[str, object]:
@@ -306,8 +306,9 @@ def trot_quality(episodes: list[Episode], settle_s: float = 0.5) -> dict[str, ob
     Twist tracking errors are RMSEs over whole gait cycles (from ``gait_phase`` wrap to wrap) of the
     cycle-mean measured twist (v_x, v_y in the heading frame, w_z) minus the cycle-mean command,
     over cycles lying entirely ``settle_s`` or more after the last change of the command (a command
-    ramp counts as changing on every tick) and after any push. Contact agreement is the fraction of
-    ticks in which FR and RL share a contact state and FL and RR do too; the duty factor is the
+    ramp counts as changing on every tick) and after any push; ``None`` when no cycle qualifies.
+    Contact agreement is the fraction of ticks in which FR and RL share a contact state and FL and
+    RR do too; the duty factor is the
     mean fraction of ticks a foot is in contact. Torque clipping counts ticks where any joint hit
     its limit at any physics step (``meta['clipped_ticks']``; from the logged torques otherwise).
     """
@@ -346,7 +347,7 @@ def trot_quality(episodes: list[Episode], settle_s: float = 0.5) -> dict[str, ob
             if ok[a:b].all():
                 errors.append(meas[a:b].mean(axis=0) - cmd[a:b].mean(axis=0))
     err = np.array(errors).reshape(-1, 3)
-    rmse = np.sqrt(np.mean(err**2, axis=0)) if len(err) else np.full(3, float("nan"))
+    rmse = [float(x) for x in np.sqrt(np.mean(err**2, axis=0))] if len(err) else [None, None, None]
     duty = per_foot / max(contact_ticks, 1)
     return {
         "episodes": len(episodes),
@@ -355,9 +356,9 @@ def trot_quality(episodes: list[Episode], settle_s: float = 0.5) -> dict[str, ob
         "falls": len(falls),
         "fallen_episodes": falls,
         "cycles_evaluated": len(err),
-        "vx_rmse": float(rmse[0]),
-        "vy_rmse": float(rmse[1]),
-        "wz_rmse": float(rmse[2]),
+        "vx_rmse": rmse[0],
+        "vy_rmse": rmse[1],
+        "wz_rmse": rmse[2],
         "diagonal_contact_agreement": agree / max(contact_ticks, 1),
         "duty_factor": float(duty.mean()),
         "duty_factor_per_foot": {leg: float(d) for leg, d in zip(QUADRUPED.foot_names, duty, strict=True)},

@@ -19,10 +19,9 @@ import numpy as np
 
 from ..errors import OscError
 from ..layout import Episode
-from .frames import to_control_frame
+from .frames import matrix_to_rot6d, quat_to_matrix, to_control_frame
 from .index import (
     check_fits,
-    contact_offsets,
     episode_offsets,
     history_offsets,
     split_episodes,
@@ -80,6 +79,7 @@ class WindowStore:
         self.a_mean = np.array(stats["a_mean"], np.float32)
         self.a_std = np.array(stats["a_std"], np.float32)
         self._plan = _Plan(self.spec, self.info["raw_fields"])
+        self._table_cache: dict[bool, _Tables] = {}
 
     @classmethod
     def open(cls, root: str | Path) -> WindowStore:
@@ -97,19 +97,24 @@ class WindowStore:
         return int(len(self.anchors))
 
     def gather(self, anchors: np.ndarray, *, normalise: bool = True) -> Batch:
-        """The windows anchored at ``anchors`` (global ticks), normalised by the training statistics."""
-        x, y = self._plan.features(self.base, anchors)
-        act = np.asarray(self.actions[anchors], dtype=np.float32)
-        c_off = contact_offsets(self.spec)
-        contact = np.asarray(self.contacts[anchors[:, None] + c_off[None, :]]) if len(c_off) else \
-            np.zeros((len(anchors), 0, self.contacts.shape[1]), dtype=bool)
-        if normalise:
-            x -= self.x_mean
-            x /= self.x_std
-            y -= self.y_mean
-            y /= self.y_std
-            act = (act - self.a_mean) / self.a_std
-        return Batch(x, y, act, contact, np.asarray(anchors))
+        """The windows anchored at ``anchors`` (global ticks), normalised by the training statistics.
+
+        The first call (per ``normalise``) builds in-memory per-tick feature tables (see
+        :meth:`_Plan.tables`; about the size of the base arrays); later calls only copy rows.
+        """
+        anchors = np.asarray(anchors, dtype=np.int64)
+        x, y, act, contact = self._plan.gather(self._tables(normalise), anchors)
+        return Batch(x, y, act, contact, anchors)
+
+    def _tables(self, normalise: bool) -> _Tables:
+        """Per-tick feature tables for :meth:`gather`, built on first use and kept in memory."""
+        if normalise not in self._table_cache:
+            stats = (self.x_mean, self.x_std, self.y_mean, self.y_std, self.a_mean, self.a_std)
+            if not normalise:  # mean 0, std 1: the same tables, unscaled
+                stats = tuple((np.zeros_like if i % 2 == 0 else np.ones_like)(v) for i, v in enumerate(stats))
+            self._table_cache[normalise] = self._plan.tables(self.base, self.actions, self.contacts, self.offsets,
+                                                             *stats)
+        return self._table_cache[normalise]
 
     def describe(self) -> dict[str, Any]:
         """Summary for ``osc windows info``."""
@@ -175,6 +180,195 @@ class _Plan:
         y = self._assemble(rows[:, self.t_pos], self.spec.targets, self.tgt_width, rel_t)
         return x, y
 
+    def _columns(self, names: tuple[str, ...]) -> tuple[list[tuple[slice, slice]], slice | None, slice | None]:
+        """(destination, raw source) column pairs of the plain fields, and where the pose features go."""
+        plain: list[tuple[slice, slice]] = []
+        pos_dst = rot_dst = None
+        col = 0
+        for n in names:
+            w = self.spec.feature_width(n)
+            dst = slice(col, col + w)
+            if self.pose and n == self.pose[0]:
+                pos_dst = dst
+            elif self.pose and n == self.pose[1]:
+                rot_dst = dst
+            else:
+                plain.append((dst, self.raw_slices[n]))
+            col += w
+        return plain, pos_dst, rot_dst
+
+    def tables(self, base: np.ndarray, actions: np.ndarray, contacts: np.ndarray, offsets: np.ndarray,
+               x_mean: np.ndarray, x_std: np.ndarray, y_mean: np.ndarray, y_std: np.ndarray,
+               a_mean: np.ndarray, a_std: np.ndarray) -> _Tables:
+        """Per-tick feature rows, already normalised, laid out so that every window is contiguous.
+
+        Plain fields are copied (and normalised) once per tick. Rows are stored grouped by tick
+        modulo the stride r (all ticks ≡ 0, then ≡ 1, …), so the N history samples of a window, its
+        M+1 targets and its J contact states are consecutive rows: a batch is one block copy per
+        window and table. The control-frame pose depends on the window, so a pose table keeps each
+        tick's position (relative to its episode's first tick, for float32 precision), the first two
+        columns of its rotation matrix and a 1, and a rotation table the whole matrix; :meth:`gather`
+        maps the pose rows to the normalised R0ᵀ(p − p0) and 6-D rotation of R0ᵀR with one small
+        matrix product per window.
+        """
+        x_plain, x_pos, x_rot = self._columns(self.spec.inputs)
+        y_plain, y_pos, y_rot = self._columns(self.spec.targets)
+        same = (self.spec.inputs == self.spec.targets and np.array_equal(x_mean, y_mean)
+                and np.array_equal(x_std, y_std))
+        r, total = self.spec.stride, len(base)
+        per_residue = -(-total // r)
+        rows_total = r * per_residue
+        fx = np.zeros((rows_total, self.in_width), dtype=np.float32)
+        fy = fx if same else np.zeros((rows_total, self.tgt_width), dtype=np.float32)
+        fc = np.zeros((rows_total, contacts.shape[1]), dtype=bool)
+        pose = np.zeros((rows_total, 10), dtype=np.float32) if self.pose else None
+        rot = np.zeros((rows_total, 9), dtype=np.float32) if self.pose else None
+        chunk = 1 << 16
+        for start in range(0, total, chunk):
+            rows = np.asarray(base[start:start + chunk])
+            ticks = np.arange(start, start + len(rows))
+            dest = (ticks % r) * per_residue + ticks // r
+            for out, plain, mean, std in ((fx, x_plain, x_mean, x_std), (fy, y_plain, y_mean, y_std)):
+                block = np.empty((len(rows), out.shape[1]), dtype=np.float32)
+                for dst, src in plain:
+                    block[:, dst] = (rows[:, src] - mean[dst]) / std[dst]
+                out[dest] = block
+                if same:
+                    break
+            fc[dest] = contacts[start:start + len(rows)]
+            if pose is not None and rot is not None:
+                p, q = self.raw_slices[self.pose[0]], self.raw_slices[self.pose[1]]
+                first = offsets[np.searchsorted(offsets, ticks, side="right") - 1]
+                m = quat_to_matrix(rows[:, q].astype(np.float64))
+                block = np.empty((len(rows), 10), dtype=np.float32)
+                block[:, :3] = rows[:, p].astype(np.float64) - np.asarray(base[first][:, p], dtype=np.float64)
+                block[:, 3:9] = matrix_to_rot6d(m)
+                block[:, 9] = 1.0
+                pose[dest] = block
+                rot[dest] = m.reshape(len(rows), 9)
+        act = ((np.asarray(actions, dtype=np.float64) - a_mean) / a_std).astype(np.float32)
+        return _Tables(
+            stride=r, per_residue=per_residue,
+            x=_windows(fx, self.spec.history), y=_windows(fy, self.spec.horizon + 1),
+            contact=_windows(fc, self.spec.contact_horizon) if self.spec.contact_horizon else None,
+            action=act, contact_width=contacts.shape[1],
+            pose=None if pose is None else _windows(pose, self.spec.history + self.spec.horizon), rot=rot,
+            x_pose=_PoseColumns.of(x_mean, x_std, x_pos, x_rot), y_pose=_PoseColumns.of(y_mean, y_std, y_pos, y_rot))
+
+    def gather(self, tables: _Tables, anchors: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(x, y, action, contact) of the windows at ``anchors`` from :meth:`tables`."""
+        n = self.spec.history
+        k0 = anchors - self.spec.past_ticks
+        start = (k0 % tables.stride) * tables.per_residue + k0 // tables.stride
+        x = tables.x[start]
+        y = tables.y[start + (n - 1)]
+        act = np.take(tables.action, anchors, axis=0, mode="clip")
+        contact = tables.contact[start + (n - 1)] if tables.contact is not None else \
+            np.zeros((len(anchors), 0, tables.contact_width), dtype=bool)
+        if tables.pose is None or tables.rot is None:
+            return x, y, act, contact
+        g = tables.pose[start]  # (B, N+M, 10): the history samples, then the targets after k
+        r0 = np.take(tables.rot, start, axis=0, mode="clip").reshape(len(anchors), 3, 3)  # the control frame
+        # rows (p, c0, c1, 1) @ w = ((R0ᵀp − R0ᵀp0 − mean_p)/std_p, (R0ᵀc0, R0ᵀc1 − mean_r)/std_r),
+        # with the input statistics in columns 0–8 and the target statistics in columns 9–17; the
+        # 18 columns are 6 groups of 3, block i of rows (p, c0, c1) feeds groups i and i+3
+        w = np.empty((len(anchors), 10, 18), dtype=np.float32)
+        np.multiply(r0[:, None, :, None, :], tables.pose_blocks, out=w[:, :9].reshape(len(anchors), 3, 3, 6, 3))
+        bias = w[:, 9].reshape(len(anchors), 2, 3, 3)  # (inputs | targets, p | c0 | c1, xyz)
+        bias[:, :, 1:] = tables.pose_bias[:, 1:]
+        np.subtract(tables.pose_bias[:, 0], np.matmul(g[:, :1, :3], r0) * tables.pose_inv[:, 0],
+                    out=bias[:, :, 0])  # −(mean + R0ᵀp0)/std for the positions
+        for out, rows, cols, wc in ((x, g[:, :n], tables.x_pose, w[..., :9]),
+                                    (y, g[:, n - 1:], tables.y_pose, w[..., 9:])):
+            if cols.contiguous is not None:
+                np.matmul(rows, wc, out=out[..., cols.contiguous])
+            elif cols.parts:
+                res = np.matmul(rows, wc)
+                for dst, src in cols.parts:
+                    out[..., dst] = res[..., src]
+        return x, y, act, contact
+
+
+def _windows(table: np.ndarray, length: int) -> np.ndarray:
+    """Read-only view ``(rows - length + 1, length, F)`` of a table: window i is rows i … i+length-1."""
+    rows, width = table.shape
+    step = table.strides[0]
+    return np.lib.stride_tricks.as_strided(table, (rows - length + 1, length, width), (step, step, table.strides[1]),
+                                           writeable=False)
+
+
+@dataclass
+class _PoseColumns:
+    """Where the 9 control-frame pose features go in a feature row, and their normalisation."""
+
+    mean: np.ndarray
+    inv: np.ndarray
+    parts: list[tuple[slice, slice]]
+    contiguous: slice | None
+
+    @classmethod
+    def of(cls, mean: np.ndarray, std: np.ndarray, pos: slice | None, rot: slice | None) -> _PoseColumns:
+        parts = [(d, s) for d, s in ((pos, slice(0, 3)), (rot, slice(3, 9))) if d is not None]
+        m, sd = np.zeros(9, np.float32), np.ones(9, np.float32)
+        for d, s in parts:
+            m[s], sd[s] = mean[d], std[d]
+        contiguous = slice(pos.start, rot.stop) if pos is not None and rot is not None and pos.stop == rot.start \
+            else None
+        return cls(m, (1.0 / sd).astype(np.float32), parts, contiguous)
+
+
+@dataclass
+class _Tables:
+    """Window views of the per-tick tables of one normalisation (see :meth:`_Plan.tables`)."""
+
+    stride: int
+    per_residue: int
+    x: np.ndarray
+    y: np.ndarray
+    contact: np.ndarray | None
+    action: np.ndarray
+    contact_width: int
+    pose: np.ndarray | None
+    rot: np.ndarray | None
+    x_pose: _PoseColumns
+    y_pose: _PoseColumns
+
+    def __post_init__(self) -> None:
+        # (inputs | targets, p | c0 | c1, xyz)
+        self.pose_inv = np.stack([self.x_pose.inv, self.y_pose.inv]).reshape(2, 3, 3)
+        self.pose_bias = -np.stack([self.x_pose.mean * self.x_pose.inv,
+                                    self.y_pose.mean * self.y_pose.inv]).reshape(2, 3, 3)
+        # (3 row blocks, 1, 6 column groups, 3): 1/std where block i feeds group i or i+3, else 0
+        self.pose_blocks = np.zeros((3, 1, 6, 3), dtype=np.float32)
+        for i in range(3):
+            self.pose_blocks[i, 0, i::3] = self.pose_inv[:, i]
+
+
+class _Moments:
+    """Column means and population standard deviations accumulated chunk by chunk (Chan et al.)."""
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.mean: np.ndarray | None = None
+        self.m2: np.ndarray | None = None
+
+    def add(self, rows: np.ndarray) -> None:
+        rows = rows.astype(np.float64)
+        n, mean = len(rows), rows.mean(0)
+        m2 = ((rows - mean) ** 2).sum(0)
+        if self.mean is None or self.m2 is None:
+            self.n, self.mean, self.m2 = n, mean, m2
+            return
+        total = self.n + n
+        delta = mean - self.mean
+        self.mean = self.mean + delta * (n / total)
+        self.m2 = self.m2 + m2 + delta ** 2 * (self.n * n / total)
+        self.n = total
+
+    def result(self) -> tuple[np.ndarray, np.ndarray]:
+        assert self.mean is not None and self.m2 is not None
+        return self.mean, np.sqrt(self.m2 / self.n)
+
 
 def _raw_fields(spec: WindowSpec) -> list[str]:
     names = list(dict.fromkeys((*spec.inputs, *spec.targets)))
@@ -233,17 +427,16 @@ def build_store(episodes: Iterable[Episode], lengths: list[int], spec: WindowSpe
     rng = np.random.default_rng(spec.split_seed)
     sample = np.sort(rng.choice(train_anchors, size=min(len(train_anchors), spec.stats_max_windows), replace=False))
     plan = _Plan(spec, raw_fields)
-    xs, ys = [], []
-    for chunk in np.array_split(sample, max(1, len(sample) // 4096)):
+    x_acc, y_acc = _Moments(), _Moments()
+    for chunk in np.array_split(sample, max(1, len(sample) // 1024)):
         x, y = plan.features(base, chunk)
-        xs.append(x.reshape(-1, x.shape[-1]).astype(np.float64))
-        ys.append(y.reshape(-1, y.shape[-1]).astype(np.float64))
-    x_all, y_all = np.concatenate(xs), np.concatenate(ys)
+        x_acc.add(x.reshape(-1, x.shape[-1]))
+        y_acc.add(y.reshape(-1, y.shape[-1]))
     train_ticks = np.concatenate([np.arange(offsets[e], offsets[e + 1]) for e in train_eps])
     a_all = np.asarray(actions[train_ticks], dtype=np.float64)
-    x_mean, y_mean, a_mean = x_all.mean(0), y_all.mean(0), a_all.mean(0)
-    x_raw_std = x_all.std(0)
-    x_std, y_std, a_std = safe_std(x_raw_std, x_mean), safe_std(y_all.std(0), y_mean), safe_std(a_all.std(0), a_mean)
+    (x_mean, x_raw_std), (y_mean, y_raw_std) = x_acc.result(), y_acc.result()
+    a_mean = a_all.mean(0)
+    x_std, y_std, a_std = safe_std(x_raw_std, x_mean), safe_std(y_raw_std, y_mean), safe_std(a_all.std(0), a_mean)
     in_names = spec.feature_names(spec.inputs)
     constant = [in_names[i] for i in np.flatnonzero(safe_std(x_raw_std, x_mean) != x_raw_std)]
     info = {
