@@ -203,8 +203,24 @@ def bench_write_memory(ctx: Context) -> list[Row]:
     return rows
 
 
+TARGET_LEROBOT_FPS = 100_000
+
+
+def bench_lerobot(ctx: Context) -> list[Row]:
+    """LeRobot v3.0 write rate of the same ticks, as 60-second episodes (the official writer: ~940 frames/s)."""
+    from bench_lerobot_io import bench_lerobot_write  # sibling script; benchmarks/ is on sys.path when run
+
+    per = 60 * 400
+    episodes = [ctx.episode.slice(s, min(s + per, ctx.ticks)) for s in range(0, ctx.ticks, per)]
+    w = bench_lerobot_write(episodes, ctx.workdir / "lerobot")
+    fps = w["frames_per_s"]
+    return [Row("our LeRobot write", f"{w['seconds']:.2f} s",
+                f"{fps:,.0f} frames/s, {len(episodes)} episodes; "
+                + _verdict(fps >= TARGET_LEROBOT_FPS, f">= {TARGET_LEROBOT_FPS:,} frames/s"))]
+
+
 SECTIONS: list[Callable[[Context], list[Row]]] = [bench_mcap_write, bench_mcap_read, bench_baselines,
-                                                  bench_write_memory]
+                                                  bench_write_memory, bench_lerobot]
 
 
 def print_table(rows: Sequence[Row]) -> None:

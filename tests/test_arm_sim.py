@@ -206,7 +206,7 @@ def test_expert_plan_ends_on_goal() -> None:
     ex.plan(start, goal, rng)
     cmd = ex.planned_setpoints()
     np.testing.assert_allclose(cmd[0], start)
-    np.testing.assert_allclose(cmd[ex.duration_ticks:], np.broadcast_to(goal, cmd[ex.duration_ticks:].shape))
+    np.testing.assert_allclose(cmd[ex.duration_ticks :], np.broadcast_to(goal, cmd[ex.duration_ticks :].shape))
     axis = (goal - start) / np.linalg.norm(goal - start)
     lateral = (cmd - start) - np.outer((cmd - start) @ axis, axis)
     assert 0 < np.abs(lateral).max() < 0.05

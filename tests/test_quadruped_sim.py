@@ -26,6 +26,7 @@ from oscdata.sim.quadruped import (
 from oscdata.sim.quadruped_push import push_recovery_suite, push_recovery_test
 from oscdata.sim.trot_expert import TrotExpert
 from oscdata.sim.trot_rollout import (
+    PushScheduleConfig,
     TrotConfig,
     episode_seed,
     generate_shard,
@@ -92,6 +93,16 @@ def test_state_fields_shapes_and_frames() -> None:
         assert np.all(np.sign(feet[:, 0]) == [1, 1, -1, -1]) and np.all(np.sign(feet[:, 1]) == [-1, 1, -1, 1])
         assert 0.25 < obs["base_pos"][2] < 0.32
         np.testing.assert_allclose(obs["base_lin_vel"], 0.0, atol=0.02)
+
+
+def test_contact_forces_include_friction_that_holds_a_steady_push() -> None:
+    with QuadrupedSim() as sim:
+        for _ in range(800):
+            sim.push((15.0, -8.0, 0.0), 1.0 / 400)
+            sim.step(hold())
+        obs = sim.observe()
+        assert np.abs(obs["base_lin_vel"]).max() < 0.01  # held in place by the feet
+        np.testing.assert_allclose(obs["contact_force"].sum(axis=0), [-15.0, 8.0, ROBOT_MASS * 9.81], atol=1.0)
 
 
 def test_foot_positions_match_pybullet_in_a_tilted_pose() -> None:
@@ -243,6 +254,21 @@ def test_episode_is_the_same_in_any_shard() -> None:
     assert resumed == [2]
     with pytest.raises(OscError):
         shard_plans(plans, 2, 2)
+
+
+def test_random_pushes_are_applied_and_logged() -> None:
+    cfg = TrotConfig(pushes=PushScheduleConfig(rate_per_min=40.0, force_n=(40.0, 40.0), min_gap_s=1.0))
+    ep = simulate_trot_episode(seed=4, ticks=2000, config=cfg)
+    pushes = ep.meta["pushes"]
+    assert pushes and not ep.meta["fell"]
+    pushed = np.flatnonzero(np.any(ep.data["push_force"] != 0.0, axis=1))
+    assert len(pushed) == 40 * len(pushes)  # 0.1 s each
+    for p in pushes:
+        k = p["tick"]
+        np.testing.assert_allclose(ep.data["push_force"][k], p["force"], rtol=1e-6)
+        np.testing.assert_allclose(np.linalg.norm(p["force"]), 40.0)
+    with pytest.raises(OscError):
+        PushScheduleConfig(force_n=(50.0, 10.0))
 
 
 def test_progress_reports_every_tick_once() -> None:

@@ -117,11 +117,13 @@ class DatasetBuilder:
         tmp.replace(self._meta_path(index))
         self._meta[index] = info
 
-    def commit(self, *, quality: dict[str, Any] | None = None, source: dict[str, Any] | None = None,
-               progress: Callable[[int], None] | None = None) -> Path:
+    def commit(self, *, quality: dict[str, Any] | Callable[[list[Episode]], dict[str, Any]] | None = None,
+               source: dict[str, Any] | None = None, progress: Callable[[int], None] | None = None) -> Path:
         """Write LeRobot, manifest and card, then rename the directory to its final name.
 
-        Episode indices must be exactly ``0..n-1``. ``progress`` is called with frames processed.
+        Episode indices must be exactly ``0..n-1``. ``quality`` is a dict of metrics or a function
+        computing them from all episodes (as read back from the stored files). ``progress`` is
+        called with frames processed.
         """
         indices = sorted(self._meta)
         if indices != list(range(len(indices))):
@@ -136,10 +138,13 @@ class DatasetBuilder:
         writer = (LeRobotWriter(lerobot_dir, self.layout, robot_type=self.layout.robot_type,
                                 fps=self.layout.rate_hz) if "lerobot" in self.formats else None)
         lengths = []
+        kept: list[Episode] = []
         for i in indices:
             ep = read_episode(self.episode_path(i), self.layout)
-            ep.task = self._meta[i]["task"]
+            ep.task, ep.meta = self._meta[i]["task"], self._meta[i]["meta"]
             hasher.update(ep)
+            if callable(quality):
+                kept.append(ep)
             if writer is not None:
                 writer.add_episode(ep)
             lengths.append(len(ep))
@@ -147,6 +152,9 @@ class DatasetBuilder:
                 progress(len(ep))
         if writer is not None:
             writer.finalize()
+        if callable(quality):
+            quality = quality(kept)
+            del kept
         for p in (self.partial / "mcap").glob("episode_*.json"):
             p.unlink()
         if "mcap" not in self.formats:

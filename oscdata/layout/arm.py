@@ -26,7 +26,7 @@ ARM = Layout(
         Field("goal_pos", (3,), "m", "base", elements=XYZ, vae_input=True, target=True, environment=True,
               description="goal position on the table surface, robot base frame"),
         Field("action", (3,), "1", "base", elements=XYZ, action=True,
-              description="expert action: normalised end-effector position delta of the OSC controller"),
+              description="expert action: normalised change of the OSC position set-point (x 0.05 m, base frame)"),
         Field("success", (1,), "bool", "none", dtype="bool", description="goal reached and settled"),
     ),
 )

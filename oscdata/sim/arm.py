@@ -127,10 +127,13 @@ class _ReachTask(ManipulationEnv):
     def _setup_references(self) -> None:
         super()._setup_references()
         m = self.sim.model._model
+        if getattr(self, "_refs_model", None) is m:  # robosuite calls this on every reset; the model is fixed
+            return
         names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(b)) or "" for b in m.geom_bodyid]
         self.robot_geom_mask = np.array([n.startswith(("robot0_", "gripper0_")) for n in names])
         self.table_geom_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, TABLE_GEOM)
         self.goal_mocap_id = int(m.body_mocapid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, GOAL_BODY)])
+        self._refs_model = m
 
     def _setup_observables(self) -> OrderedDict:
         return OrderedDict()

@@ -1,10 +1,14 @@
 """Unitree A1 in pybullet: flat ground, torque-controlled joints, layout state reads, pushes, falls.
 
 Frames. pybullet reports the base pose at the trunk's centre of mass in its principal-inertia
-axes, which sit about 13 mm and 0.4 degrees away from the URDF trunk frame. The *base frame* used
+axes, which sit about 13 mm and 0.75 degrees away from the URDF trunk frame. The *base frame* used
 everywhere here has its origin at the trunk centre of mass (what ``base_pos`` logs) and the axes of
 the URDF trunk link (x forward, y left, z up), so a level trunk reads gravity ``(0, 0, -1)`` and
 ``foot_pos`` satisfies ``toe_world = base_pos + R(base_quat) @ foot_pos`` exactly.
+
+Contacts. ``contact_force`` is the whole force the ground exerts on each toe (world frame): the
+normal force along the contact normal plus both friction components, summed over the toe's contact
+points. A foot is in contact while that force's vertical part exceeds ``contact_threshold_n``.
 
 Each :class:`QuadrupedSim` owns its own pybullet DIRECT client, so several run in one process.
 A control tick of ``1 / rate_hz`` seconds is ``substeps`` physics steps; the joint servo (PD plus

@@ -88,9 +88,7 @@ def simulate_reach_episode(
     gen = _as_generator(rng)
     roll = rollout or RolloutConfig()
     env.reset(gen)
-    expert = ReachExpert(
-        expert_config, action_scale=env.config.action_scale, dt=ARM.dt, max_ticks=roll.max_ticks
-    )
+    expert = ReachExpert(expert_config, action_scale=env.config.action_scale, dt=ARM.dt, max_ticks=roll.max_ticks)
     start = env.ee_pos
     goal = env.goal_pos
     start_q = env.joint_pos
@@ -154,6 +152,7 @@ def iter_reach_episodes(
 
 # -- multi-process generation ------------------------------------------------------------------
 
+
 class _Worker:
     """Per-process state of a generation pool: one environment, reused for every episode."""
 
@@ -191,7 +190,8 @@ def generate_reach_episodes(
 
     ``indices`` selects a subset (default ``range(n_trajectories)``); ``progress(done, total)`` is
     called after each episode. With ``workers == 1`` the episodes run in this process (on ``env``
-    if given). The episodes are identical for any worker count.
+    if given). The episodes are identical for any worker count. Worker processes are spawned, so a
+    calling script needs the usual ``if __name__ == "__main__":`` guard.
     """
     if n_trajectories < 0:
         raise OscError(f"number of trajectories must be >= 0, got {n_trajectories}")
@@ -214,8 +214,9 @@ def generate_reach_episodes(
     # spawn: the parent may hold threads (torch, pyarrow) that fork would copy in a broken state
     ctx = multiprocessing.get_context("spawn")
     chunk = max(1, min(16, total // (4 * workers)))
-    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
-                               initargs=(cfg, expert_config, rollout))
+    pool = ProcessPoolExecutor(
+        workers, mp_context=ctx, initializer=_init_worker, initargs=(cfg, expert_config, rollout)
+    )
     try:
         for done, ep in enumerate(pool.map(_run_index, [(seed, i) for i in todo], chunksize=chunk), 1):
             if progress:

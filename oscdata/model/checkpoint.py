@@ -1,0 +1,120 @@
+"""Training checkpoints without pickle: tensors (weights, optimiser moments, RNG state) in safetensors, scalars in JSON.
+
+A checkpoint directory holds ``state.json`` and the ``tensors-<n>.safetensors`` file it names.
+Saving writes the new tensor file, then replaces ``state.json`` atomically, then removes the old
+tensor file, so a process killed at any point leaves a complete checkpoint behind.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from safetensors.torch import load_file, save_file
+
+from ..errors import FormatError
+
+STATE = "state.json"
+FORMAT = "oscdata-checkpoint-v1"
+
+
+@dataclass
+class Checkpoint:
+    """A loaded checkpoint: named tensors and the JSON scalars saved with them."""
+
+    tensors: dict[str, torch.Tensor]
+    scalars: dict[str, Any]
+
+    def group(self, prefix: str) -> dict[str, torch.Tensor]:
+        """The tensors saved under ``prefix.`` with the prefix removed."""
+        p = prefix + "."
+        return {k[len(p):]: v for k, v in self.tensors.items() if k.startswith(p)}
+
+
+def write_json_atomic(path: Path, obj: Any) -> None:
+    """Write ``obj`` as indented JSON to ``path`` through a temporary file and a rename."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True, allow_nan=False) + "\n")
+    os.replace(tmp, path)
+
+
+def save_tensors_atomic(path: Path, tensors: dict[str, torch.Tensor], metadata: dict[str, Any] | None = None) -> None:
+    """Write a safetensors file through a temporary file and a rename.
+
+    ``metadata`` is stored as one canonical JSON string under the key ``oscdata``: safetensors
+    writes several metadata keys in hash-map order, which would make identical weights differ
+    byte for byte.
+    """
+    tmp = path.with_name(f".{path.name}.tmp")
+    meta = {"oscdata": json.dumps(metadata, sort_keys=True, separators=(",", ":"))} if metadata else None
+    save_file({k: v.detach().contiguous() for k, v in tensors.items()}, str(tmp), metadata=meta)
+    os.replace(tmp, path)
+
+
+def optimizer_tensors(optimizer: torch.optim.Optimizer) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
+    """An optimiser's state split into tensors (``state.<param>.<key>``) and JSON-able rest."""
+    sd = optimizer.state_dict()
+    tensors: dict[str, torch.Tensor] = {}
+    plain: dict[str, dict[str, Any]] = {}
+    for index, entry in sd["state"].items():
+        for key, value in entry.items():
+            if isinstance(value, torch.Tensor):
+                tensors[f"state.{index}.{key}"] = value.clone()
+            else:
+                plain.setdefault(str(index), {})[key] = value
+    groups = [{k: (list(v) if isinstance(v, tuple) else v) for k, v in g.items()} for g in sd["param_groups"]]
+    return tensors, {"param_groups": groups, "state_scalars": plain}
+
+
+def restore_optimizer(optimizer: torch.optim.Optimizer, tensors: dict[str, torch.Tensor], rest: dict[str, Any]) -> None:
+    """Inverse of :func:`optimizer_tensors`."""
+    state: dict[int, dict[str, Any]] = {}
+    for name, value in tensors.items():
+        _, index, key = name.split(".", 2)
+        state.setdefault(int(index), {})[key] = value
+    for index, entries in rest["state_scalars"].items():
+        state.setdefault(int(index), {}).update(entries)
+    groups = [{k: (tuple(v) if k == "betas" else v) for k, v in g.items()} for g in rest["param_groups"]]
+    optimizer.load_state_dict({"state": state, "param_groups": groups})
+
+
+def save_checkpoint(directory: Path, tensors: dict[str, torch.Tensor], scalars: dict[str, Any]) -> None:
+    """Save a checkpoint (see the module docstring); ``scalars`` must be JSON-serialisable."""
+    directory.mkdir(parents=True, exist_ok=True)
+    previous = load_state(directory)
+    serial = int(previous["serial"]) + 1 if previous else 0
+    name = f"tensors-{serial:06d}.safetensors"
+    save_tensors_atomic(directory / name, tensors, {"format": FORMAT})
+    write_json_atomic(directory / STATE, {**scalars, "format": FORMAT, "serial": serial, "tensors": name})
+    for old in directory.glob("tensors-*.safetensors"):
+        if old.name != name:
+            old.unlink()
+
+
+def load_state(directory: Path) -> dict[str, Any] | None:
+    """The scalars of the checkpoint in ``directory``, or ``None`` when there is none."""
+    path = directory / STATE
+    if not path.is_file():
+        return None
+    try:
+        state = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise FormatError(f"{path}: damaged checkpoint ({exc})") from None
+    if state.get("format") != FORMAT:
+        raise FormatError(f"{path}: not an oscdata checkpoint")
+    return state
+
+
+def load_checkpoint(directory: Path) -> Checkpoint | None:
+    """The checkpoint in ``directory``, or ``None`` when there is none."""
+    state = load_state(directory)
+    if state is None:
+        return None
+    path = directory / state["tensors"]
+    if not path.is_file():
+        raise FormatError(f"{directory}: checkpoint names {state['tensors']}, which is missing")
+    return Checkpoint(load_file(str(path)), state)
