@@ -26,16 +26,16 @@ app = typer.Typer(help="Simulate robot datasets.", no_args_is_help=True)
 
 
 @contextmanager
-def _generation_progress(label: str, total: int, unit: str, frames_total: int,
+def generation_progress(label: str, total: int, unit: str, frames_total: int | None,
                          sim_rate_hz: float | None) -> Iterator[Callable[[str, int], None]]:
     """Two bars: simulation (episodes or ticks, with real-time factor) and the final write."""
-    cols = [TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn(unit),
-            TaskProgressColumn()]
+    cols = [TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("{task.fields[unit]}"), TaskProgressColumn()]
     if sim_rate_hz:
         cols.append(RateColumn(sim_rate_hz))
     cols += [TimeElapsedColumn(), TimeRemainingColumn()]
     with Progress(*cols, console=err_console) as prog:
-        sim = prog.add_task(label, total=total)
+        sim = prog.add_task(label, total=total, unit=unit)
         commit = None
 
         def advance(event: str, n: int) -> None:
@@ -44,13 +44,13 @@ def _generation_progress(label: str, total: int, unit: str, frames_total: int,
                 prog.advance(sim, n)
             elif event == "commit":
                 if commit is None:
-                    commit = prog.add_task("writing mcap + lerobot", total=frames_total)
+                    commit = prog.add_task("writing mcap + lerobot", total=frames_total, unit="frames")
                 prog.advance(commit, n)
 
         yield advance
 
 
-def _summary(path: Path) -> None:
+def print_summary(path: Path) -> None:
     ds = Dataset(path)
     q = ds.manifest["quality"]
     console.print(f"[green]wrote[/] {path}: {ds.num_episodes} episodes, {ds.num_frames:,} frames, "
@@ -76,10 +76,10 @@ def trot(
     """A1 trotting in pybullet under random base-twist commands; interrupted runs resume."""
     out = out or Path("datasets") / f"trot-{minutes:g}min"
     ticks = round(minutes * 60 * 400)
-    with _generation_progress("simulating", ticks, "ticks", ticks, 400) as advance:
+    with generation_progress("simulating", ticks, "ticks", ticks, 400) as advance:
         path = generate_trot_dataset(out, minutes=minutes, seed=seed, workers=workers, formats=formats,
                                      overwrite=overwrite, progress=advance)
-    _summary(path)
+    print_summary(path)
 
 
 @app.command()
@@ -94,7 +94,7 @@ def reach(
 ) -> None:
     """Franka Panda expert reaches to table-top goals in robosuite at 20 Hz; interrupted runs resume."""
     out = out or Path("datasets") / f"reach-{trajectories}"
-    with _generation_progress("simulating", trajectories, "trajectories", None, None) as advance:  # type: ignore[arg-type]
+    with generation_progress("simulating", trajectories, "trajectories", None, None) as advance:
         path = generate_reach_dataset(out, trajectories=trajectories, seed=seed, workers=workers, formats=formats,
                                       overwrite=overwrite, progress=advance)
-    _summary(path)
+    print_summary(path)

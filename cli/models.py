@@ -35,14 +35,16 @@ def list_(root: Path = ROOT_OPTION) -> None:
         console.print(f"no models under {root}", highlight=False)
         return
     t = Table(title=f"models in {root}", title_justify="left")
-    for c in ("name", "id", "preset", "dataset", "seed", "latent", "epochs", "joint nMSE", "contact acc",
-              "goal err m", "finished"):
+    t.add_column("name")
+    t.add_column("id", no_wrap=True, min_width=12)
+    for c in ("preset", "dataset", "seed", "latent", "epochs", "joint nMSE", "contact acc", "goal err m",
+              "finished"):
         t.add_column(c)
     for e in entries:
         m, tr, rc = e.training["final_metrics"], e.training, e.config["recipe"]
         t.add_row(e.name, e.model_id, rc["preset"], tr["dataset"]["name"], str(tr["seed"]),
                   str(rc["model"]["latent_dim"]), str(tr["epochs_run"]), _fmt(m.get("joint_angle_nmse")),
-                  _fmt(m.get("contact_accuracy")), _fmt(m.get("goal_error_median_m")), tr.get("finished", ""))
+                  _fmt(m.get("contact_accuracy")), _fmt(m.get("goal_error_median_m")), tr.get("finished", "")[:10])
     console.print(t)
 
 
@@ -93,9 +95,9 @@ def diff(a: str = typer.Argument(..., help="first model"), b: str = typer.Argume
         console.print(f"{ea.model_id} and {eb.model_id} do not differ", highlight=False)
         return
     t = Table(title=f"{ea.name}/{ea.model_id} vs {eb.name}/{eb.model_id}", title_justify="left")
-    t.add_column("key", style="bold")
-    t.add_column(ea.model_id)
-    t.add_column(eb.model_id)
+    t.add_column("key", style="bold", overflow="fold")
+    t.add_column(ea.model_id, overflow="fold")
+    t.add_column(eb.model_id, overflow="fold")
     for key, va, vb in rows:
         t.add_row(key, _fmt(va), _fmt(vb))
     console.print(t)
