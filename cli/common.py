@@ -80,11 +80,15 @@ def progress_bar(description: str, total: int | None, *, unit: str = "frames",
         columns.append(RateColumn(sim_rate_hz))
     columns += [TimeElapsedColumn(), TimeRemainingColumn()]
     with Progress(*columns, console=err_console, transient=False) as prog:
-        task = prog.add_task(description, total=total)
+        task = None
         started = time.perf_counter()
 
         def advance(n: int) -> None:
+            nonlocal task
+            if task is None:  # appear with the first unit of work, not before an input error
+                task = prog.add_task(description, total=total)
             prog.advance(task, n)
 
         yield advance
-        prog.update(task, description=f"{description} ({time.perf_counter() - started:.1f} s)")
+        if task is not None:
+            prog.update(task, description=f"{description} ({time.perf_counter() - started:.1f} s)")

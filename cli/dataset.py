@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
+from oscdata.errors import OscError
 from oscdata.io.convert import convert_dataset
 from oscdata.io.dataset import Dataset
 from oscdata.io.validate import validate_dataset
@@ -58,10 +59,10 @@ def info(path: Path = typer.Argument(..., help="dataset directory")) -> None:
 @handle_errors
 def validate(path: Path = typer.Argument(..., help="dataset directory")) -> None:
     """Check manifest and content hash, MCAP integrity (CRCs, indexes) and LeRobot invariants."""
-    total = None
     try:
-        total = Dataset(path).num_frames * max(1, len(Dataset(path).formats))
-    except Exception:  # noqa: BLE001 - validate_dataset reports the problem itself
+        ds = Dataset(path)
+        total = ds.num_frames * len(ds.formats)
+    except OscError:  # validate_dataset reports the problem itself
         total = None
     with progress_bar("validating", total) as advance:
         problems = validate_dataset(path, progress=advance)

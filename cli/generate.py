@@ -35,12 +35,14 @@ def generation_progress(label: str, total: int, unit: str, frames_total: int | N
         cols.append(RateColumn(sim_rate_hz))
     cols += [TimeElapsedColumn(), TimeRemainingColumn()]
     with Progress(*cols, console=err_console) as prog:
-        sim = prog.add_task(label, total=total, unit=unit)
-        commit = None
+        # bars appear with the first unit of work, so an input error is not preceded by an empty bar
+        sim = commit = None
 
         def advance(event: str, n: int) -> None:
-            nonlocal commit
+            nonlocal sim, commit
             if event in ("frames", "episodes", "resumed"):
+                if sim is None:
+                    sim = prog.add_task(label, total=total, unit=unit)
                 prog.advance(sim, n)
             elif event == "commit":
                 if commit is None:

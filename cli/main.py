@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import typer
 
 from . import dataset, demo, generate, importer, windows
@@ -9,12 +11,25 @@ from . import dataset, demo, generate, importer, windows
 app = typer.Typer(name="osc", help="oscdata: robot datasets, beta-VAE latent spaces and latent drives.",
                   no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
 app.add_typer(dataset.app, name="dataset")
+app.add_typer(generate.app, name="generate")
 app.add_typer(importer.app, name="import")
 app.add_typer(windows.app, name="windows")
-app.add_typer(generate.app, name="generate")
 app.command(name="demo")(demo.demo)
 
 
 def main() -> None:
-    """Console-script entry point."""
-    app()
+    """Console-script entry point: usage errors are one line, like every other error."""
+    try:
+        code = app(standalone_mode=False)
+    except typer.Abort:
+        print("aborted", file=sys.stderr)
+        sys.exit(130)
+    except typer.TyperException as exc:  # click's usage and parameter errors
+        ctx = getattr(exc, "ctx", None)
+        if type(exc).__name__ == "NoArgsIsHelpError" and ctx is not None:
+            print(ctx.get_help())
+            sys.exit(0)
+        hint = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
+        print(f"error: {exc.format_message()}{hint}", file=sys.stderr)  # type: ignore[attr-defined]
+        sys.exit(getattr(exc, "exit_code", 2))
+    sys.exit(code if isinstance(code, int) else 0)

@@ -14,6 +14,7 @@ written there and the directory is renamed to ``<root>/<name>/<model-id>/``.
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import os
 import shutil
@@ -143,6 +144,29 @@ class _State:
         return dict(self.__dict__)
 
 
+def build_model(recipe: Recipe, seed: int) -> tuple[BetaVAE, torch.optim.Optimizer]:
+    """The network, initialised from ``torch.manual_seed(seed)`` (without touching the global RNG), and AdamW."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        model = BetaVAE(recipe.model, ModelDims.from_spec(recipe.window))
+    t = recipe.train
+    return model, torch.optim.AdamW(model.parameters(), lr=t.lr, weight_decay=t.weight_decay)
+
+
+def train_step(model: BetaVAE, opt: torch.optim.Optimizer, params: list[torch.nn.Parameter], x: torch.Tensor,
+               a: torch.Tensor, y: torch.Tensor, contact: torch.Tensor | None, *, beta: float, gamma: float,
+               grad_clip: float | None, generator: torch.Generator) -> dict[str, float]:
+    """One optimiser step on a normalised batch; returns the loss terms."""
+    out = model(x, a, generator=generator)
+    terms = vae_loss(out, y, contact, beta=beta, gamma=gamma)
+    opt.zero_grad(set_to_none=True)
+    terms["loss"].backward()
+    if grad_clip:
+        torch.nn.utils.clip_grad_norm_(params, grad_clip)
+    opt.step()
+    return {k: float(v.detach()) for k, v in terms.items()}
+
+
 class Trainer:
     """Trains one model (one recipe, one seed) on a window store into the model registry layout."""
 
@@ -163,14 +187,6 @@ class Trainer:
         self._interrupted = False
 
     # -- set-up ------------------------------------------------------------------------------
-    def _build(self) -> tuple[BetaVAE, torch.optim.Optimizer]:
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(self.seed)
-            model = BetaVAE(self.recipe.model, self.dims)
-        t = self.recipe.train
-        opt = torch.optim.AdamW(model.parameters(), lr=t.lr, weight_decay=t.weight_decay)
-        return model, opt
-
     def _splits(self) -> tuple[np.ndarray, np.ndarray]:
         train, val = self.store.split("train"), self.store.split("val")
         if len(val) == 0:
@@ -278,7 +294,7 @@ class Trainer:
 
     def _run(self, emit: EventHook) -> TrainResult:
         t = self.recipe.train
-        model, opt = self._build()
+        model, opt = build_model(self.recipe, self.seed)
         noise = torch.Generator().manual_seed(_noise_seed(self.seed))
         restored = self._restore(model, opt, noise)
         state, best = restored if restored else (_State(), None)
@@ -305,18 +321,14 @@ class Trainer:
                 beta = self._beta(epoch, step, steps)
                 for g in opt.param_groups:
                     g["lr"] = lr
-                out = model(torch.from_numpy(b.x), torch.from_numpy(b.action), generator=noise)
-                terms = vae_loss(out, torch.from_numpy(b.y), contact, beta=beta, gamma=t.gamma)
-                opt.zero_grad(set_to_none=True)
-                terms["loss"].backward()
-                if t.grad_clip:
-                    torch.nn.utils.clip_grad_norm_(params, t.grad_clip)
-                opt.step()
+                terms = train_step(model, opt, params, torch.from_numpy(b.x), torch.from_numpy(b.action),
+                                   torch.from_numpy(b.y), contact, beta=beta, gamma=t.gamma, grad_clip=t.grad_clip,
+                                   generator=noise)
                 for k, v in terms.items():
-                    state.partial[k] = state.partial.get(k, 0.0) + float(v.detach()) * len(chunk)
+                    state.partial[k] = state.partial.get(k, 0.0) + v * len(chunk)
                 state.partial["n"] = state.partial.get("n", 0.0) + len(chunk)
                 state.step, state.global_step = step + 1, state.global_step + 1
-                emit("step", {"epoch": epoch, "step": step + 1, "loss": float(terms["loss"].detach())})
+                emit("step", {"epoch": epoch, "step": step + 1, "loss": terms["loss"]})
                 if self._interrupted and state.step < steps:
                     state.wall_s = wall_before + time.perf_counter() - session_start
                     self._save(model, opt, noise, best, state)
@@ -359,7 +371,9 @@ class Trainer:
 
     def _final_metrics(self, model: BetaVAE) -> dict[str, float]:
         metrics = {f"val_{k}": v for k, v in self._validate(model, self.store.split("val")).items()}
-        metrics |= evaluate(model, self.store)
+        held_out = evaluate(model, self.store)  # its recon_mse and kl repeat val_recon and val_kl
+        metrics["val_windows"] = held_out.pop("windows")
+        metrics |= {k: v for k, v in held_out.items() if k not in ("recon_mse", "kl")}
         if self.fk is not None:
             metrics |= reach_goal_error(model, self.store, self.fk)
         return metrics
@@ -410,8 +424,6 @@ def _finite(v: float) -> float | None:
 
 
 def _read_json(path: Path) -> dict[str, Any]:
-    import json
-
     return dict(json.loads(path.read_text()))
 
 

@@ -22,11 +22,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as pb
 import pybullet_data
 
 from ..errors import OscError
 from ..layout.quadruped import QUADRUPED
+from ._quiet import import_pybullet
+
+pb = import_pybullet()
 
 #: Motor joint indices, legs FR FL RR RL, joints hip / thigh / calf.
 MOTOR_JOINTS = (1, 3, 4, 6, 8, 9, 11, 13, 14, 16, 18, 19)
