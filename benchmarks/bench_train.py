@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -52,6 +53,7 @@ def run_pipeline(store_dir: Path, steps: int, out: Path) -> dict[str, float]:
     """One epoch of the real trainer; seconds between the first and last step."""
     store = WindowStore.open(store_dir)
     times: list[float] = []
+    shutil.rmtree(out, ignore_errors=True)
 
     def hook(kind: str, info: dict) -> None:
         if kind == "step":

@@ -269,15 +269,12 @@ class _Plan:
             return x, y, act, contact
         g = tables.pose[start]  # (B, N+M, 10): the history samples, then the targets after k
         r0 = np.take(tables.rot, start, axis=0, mode="clip").reshape(len(anchors), 3, 3)  # the control frame
-        # rows (p, c0, c1, 1) @ w = ((R0ᵀp − R0ᵀp0 − mean_p)/std_p, (R0ᵀc0, R0ᵀc1 − mean_r)/std_r),
-        # with the input statistics in columns 0–8 and the target statistics in columns 9–17; the
-        # 18 columns are 6 groups of 3, block i of rows (p, c0, c1) feeds groups i and i+3
-        w = np.empty((len(anchors), 10, 18), dtype=np.float32)
-        np.multiply(r0[:, None, :, None, :], tables.pose_blocks, out=w[:, :9].reshape(len(anchors), 3, 3, 6, 3))
-        bias = w[:, 9].reshape(len(anchors), 2, 3, 3)  # (inputs | targets, p | c0 | c1, xyz)
-        bias[:, :, 1:] = tables.pose_bias[:, 1:]
-        np.subtract(tables.pose_bias[:, 0], np.matmul(g[:, :1, :3], r0) * tables.pose_inv[:, 0],
-                    out=bias[:, :, 0])  # −(mean + R0ᵀp0)/std for the positions
+        # rows (p, c0, c1, 1) @ w = ((R0ᵀp − R0ᵀp0 − mean_p)/std_p, (R0ᵀc0, R0ᵀc1 − mean_r)/std_r), with
+        # the input statistics in columns 0–8 and the target statistics in 9–17; w is linear in
+        # (R0, (R0ᵀp0)ᵀ, 1), so one small matrix product builds it for the whole batch
+        p0_r0 = np.matmul(g[:, :1, :3], r0)[:, 0]
+        feats = np.concatenate([r0.reshape(len(anchors), 9), p0_r0, np.ones((len(anchors), 1), np.float32)], axis=1)
+        w = np.matmul(feats, tables.pose_map).reshape(len(anchors), 10, 18)
         for out, rows, cols, wc in ((x, g[:, :n], tables.x_pose, w[..., :9]),
                                     (y, g[:, n - 1:], tables.y_pose, w[..., 9:])):
             if cols.contiguous is not None:
@@ -338,10 +335,16 @@ class _Tables:
         self.pose_inv = np.stack([self.x_pose.inv, self.y_pose.inv]).reshape(2, 3, 3)
         self.pose_bias = -np.stack([self.x_pose.mean * self.x_pose.inv,
                                     self.y_pose.mean * self.y_pose.inv]).reshape(2, 3, 3)
-        # (3 row blocks, 1, 6 column groups, 3): 1/std where block i feeds group i or i+3, else 0
-        self.pose_blocks = np.zeros((3, 1, 6, 3), dtype=np.float32)
+        # pose_map (13, 10·18): (R0 row-major, (R0ᵀp0)ᵀ, 1) → the matrix w of :meth:`_Plan.gather`
+        m = np.zeros((13, 10, 2, 3, 3), dtype=np.float32)  # (feature, w row, inputs|targets, p|c0|c1, xyz)
         for i in range(3):
-            self.pose_blocks[i, 0, i::3] = self.pose_inv[:, i]
+            for a in range(3):
+                for j in range(3):
+                    m[3 * a + j, 3 * i + a, :, i, j] = self.pose_inv[:, i, j]
+        m[12, 9] = self.pose_bias
+        for j in range(3):
+            m[9 + j, 9, :, 0, j] = -self.pose_inv[:, 0, j]
+        self.pose_map = m.reshape(13, 180)
 
 
 class _Moments:
