@@ -64,6 +64,8 @@ class RateColumn(ProgressColumn):
         self.rate_hz = rate_hz
 
     def render(self, task: Task) -> Text:
+        if not task.fields.get("sim"):
+            return Text("")
         sim_s = task.completed / self.rate_hz
         elapsed = task.elapsed or 0.0
         rtf = sim_s / elapsed if elapsed > 0 else 0.0
@@ -86,7 +88,7 @@ def progress_bar(description: str, total: int | None, *, unit: str = "frames",
         def advance(n: int) -> None:
             nonlocal task
             if task is None:  # appear with the first unit of work, not before an input error
-                task = prog.add_task(description, total=total)
+                task = prog.add_task(description, total=total, sim=bool(sim_rate_hz))
             prog.advance(task, n)
 
         yield advance

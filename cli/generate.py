@@ -42,7 +42,7 @@ def generation_progress(label: str, total: int, unit: str, frames_total: int | N
             nonlocal sim, commit
             if event in ("frames", "episodes", "resumed"):
                 if sim is None:
-                    sim = prog.add_task(label, total=total, unit=unit)
+                    sim = prog.add_task(label, total=total, unit=unit, sim=True)
                 prog.advance(sim, n)
             elif event == "commit":
                 if commit is None:

@@ -6,7 +6,7 @@ import sys
 
 import typer
 
-from . import dataset, demo, generate, importer, windows
+from . import dataset, demo, generate, importer, models, train, windows
 
 app = typer.Typer(name="osc", help="oscdata: robot datasets, beta-VAE latent spaces and latent drives.",
                   no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
@@ -14,6 +14,8 @@ app.add_typer(dataset.app, name="dataset")
 app.add_typer(generate.app, name="generate")
 app.add_typer(importer.app, name="import")
 app.add_typer(windows.app, name="windows")
+app.command(name="train")(train.train)
+app.add_typer(models.app, name="models")
 app.command(name="demo")(demo.demo)
 
 

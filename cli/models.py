@@ -20,7 +20,7 @@ ROOT_OPTION = typer.Option(Path("models"), "--root", help="model registry root")
 
 def _fmt(v: Any) -> str:
     if isinstance(v, float):
-        return f"{v:.4g}"
+        return str(int(v)) if v.is_integer() else f"{v:.4g}"
     if isinstance(v, dict | list):
         return json.dumps(v, sort_keys=True)
     return "—" if v is None else str(v)

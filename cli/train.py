@@ -35,7 +35,9 @@ def _fk(robot: str) -> ForwardKinematics | None:
 
 
 def _fmt(v: Any) -> str:
-    return f"{v:.4g}" if isinstance(v, float) else str(v)
+    if isinstance(v, float):
+        return str(int(v)) if v.is_integer() else f"{v:.4g}"
+    return str(v)
 
 
 class _Display:

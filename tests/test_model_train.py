@@ -16,6 +16,7 @@ import pyarrow.parquet as pq
 import pytest
 import torch
 
+from oscdata.drive import DriveAnalysis
 from oscdata.errors import FormatError, OscError
 from oscdata.layout import QUADRUPED
 from oscdata.layout.synthetic import random_episode
@@ -216,9 +217,36 @@ def test_publish_to_a_directory_and_dry_run(registry: Path, tmp_path: Path) -> N
 def test_drive_slot_can_be_filled_later(registry: Path, tmp_path: Path) -> None:
     src = _entry(registry, 1)
     publish(src, "me/x", to=tmp_path / "copy")
-    e = set_drive(tmp_path / "copy", {"dims": [3], "amplitude": 1.5, "period_s": 0.5})
-    assert e.config["drive"]["dims"] == [3]
+    drive = DriveAnalysis(dim=3, frequency_hz=2.0, period_s=0.5, amplitude=1.5, center=0.1, secondary_dim=5,
+                          secondary_lag_deg=88.0, power_at_gait=[0.1] * 8, sample_rate_hz=100.0)
+    e = set_drive(tmp_path / "copy", drive.to_dict())
+    assert DriveAnalysis.from_dict(e.config["drive"]) == drive
     assert read_card_metadata(e.path / "README.md")["oscdata"]["drive"]["amplitude"] == 1.5
+    assert "not yet analysed" not in (e.path / "README.md").read_text()
     with pytest.raises(FormatError, match="model card"):
-        set_drive(e.path, {"amplitude": 1.0})
-    assert resolve(e.path).config["drive"]["dims"] == [3]
+        set_drive(e.path, {"amplitude": 1.0})  # names no dimension
+    assert resolve(e.path).config["drive"]["dim"] == 3
+    assert load(e.path).drive == drive.to_dict()
+
+
+def test_a_model_being_trained_elsewhere_is_refused(tmp_path: Path, store: WindowStore) -> None:
+    trainer = Trainer(store, tiny_recipe(), 0, root=tmp_path, name="tiny")
+    lock = tmp_path / "tiny" / f".{trainer.model_id}.lock"
+    lock.parent.mkdir(parents=True)
+    holder = subprocess.Popen([sys.executable, "-c", "import fcntl, sys, time; f = open(sys.argv[1], 'a'); "
+                               "fcntl.flock(f, fcntl.LOCK_EX); print('locked', flush=True); time.sleep(60)",
+                               str(lock)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "locked"
+        with pytest.raises(OscError, match="being trained by another process"):
+            trainer.run()
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_divergence_is_one_clear_error(tmp_path: Path, store: WindowStore) -> None:
+    r = tiny_recipe(epochs=1)
+    r = replace(r, train=replace(r.train, lr=1e30, grad_clip=None))
+    with pytest.raises(OscError, match="training diverged"):
+        Trainer(store, r, 0, root=tmp_path, name="tiny").run()

@@ -123,5 +123,5 @@ def reach_goal_error(model: BetaVAE, store: WindowStore, fk: ForwardKinematics, 
         "goal_error_mean_m": float(np.mean(to_goal)),
         "goal_error_max_m": float(np.max(to_goal)),
         "final_ee_error_median_m": float(np.median(to_final)),
-        "episodes": float(len(anchors)),
+        "goal_episodes": float(len(anchors)),
     }

@@ -13,6 +13,7 @@ written there and the directory is renamed to ``<root>/<name>/<model-id>/``.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import math
@@ -120,6 +121,21 @@ def epoch_order(train: np.ndarray, seed: int, epoch: int, samples: int | None) -
     if samples is not None and samples < len(train):
         return rng.choice(train, size=samples, replace=False)
     return rng.permutation(train)
+
+
+@contextmanager
+def _exclusive(path: Path, what: str) -> Iterator[None]:
+    """Hold an exclusive lock on ``path`` (another process training the same model is an error)."""
+    with path.open("a") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise OscError(f"model {what} is being trained by another process") from None
+        try:
+            yield
+        finally:
+            path.unlink(missing_ok=True)
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def _noise_seed(seed: int) -> int:
@@ -265,23 +281,26 @@ class Trainer:
         without it an interrupted run is an error unless ``fresh`` discards it.
         """
         emit = on_event or (lambda kind, info: None)
-        if (self.final_dir / TRAINING).is_file():
-            return TrainResult(self.model_id, self.final_dir, _read_metrics(self.final_dir), 0, already_trained=True)
-        if self.work_dir.exists() and not resume:
-            if not fresh:
-                raise OscError(f"an interrupted run of model {self.model_id} exists in {self.work_dir}; "
-                               "pass --resume to continue it or --fresh to start over")
-            shutil.rmtree(self.work_dir)
-        if (self.work_dir / TRAINING).is_file() and not (self.work_dir / CHECKPOINT_DIR).exists():
-            return self._publish_dir(emit, resumed=True)
-        self.work_dir.mkdir(parents=True, exist_ok=True)
-        handlers = self._install_signals()
-        try:
-            with deterministic(self.recipe.train.threads):
-                return self._run(emit)
-        finally:
-            for sig, prev in handlers.items():
-                signal.signal(sig, prev)
+        self.final_dir.parent.mkdir(parents=True, exist_ok=True)
+        with _exclusive(self.final_dir.parent / f".{self.model_id}.lock", self.model_id):
+            if (self.final_dir / TRAINING).is_file():
+                return TrainResult(self.model_id, self.final_dir, _read_metrics(self.final_dir), 0,
+                                   already_trained=True)
+            if self.work_dir.exists() and not resume:
+                if not fresh:
+                    raise OscError(f"an interrupted run of model {self.model_id} exists in {self.work_dir}; "
+                                   "pass --resume to continue it or --fresh to start over")
+                shutil.rmtree(self.work_dir)
+            if (self.work_dir / TRAINING).is_file() and not (self.work_dir / CHECKPOINT_DIR).exists():
+                return self._publish_dir(emit, resumed=True)
+            self.work_dir.mkdir(parents=True, exist_ok=True)
+            handlers = self._install_signals()
+            try:
+                with deterministic(self.recipe.train.threads):
+                    return self._run(emit)
+            finally:
+                for sig, prev in handlers.items():
+                    signal.signal(sig, prev)
 
     def _install_signals(self) -> dict[int, Any]:
         if threading.current_thread() is not threading.main_thread():
@@ -324,6 +343,9 @@ class Trainer:
                 terms = train_step(model, opt, params, torch.from_numpy(b.x), torch.from_numpy(b.action),
                                    torch.from_numpy(b.y), contact, beta=beta, gamma=t.gamma, grad_clip=t.grad_clip,
                                    generator=noise)
+                if not math.isfinite(terms["loss"]):
+                    raise OscError(f"training diverged: the loss is {terms['loss']} in epoch {epoch + 1} at step "
+                                   f"{step + 1}; lower the learning rate or beta")
                 for k, v in terms.items():
                     state.partial[k] = state.partial.get(k, 0.0) + v * len(chunk)
                 state.partial["n"] = state.partial.get("n", 0.0) + len(chunk)

@@ -3,6 +3,6 @@
 from __future__ import annotations
 
 from .spec import WindowSpec, load_spec, preset
-from .store import Batch, WindowStore, build_store
+from .store import Batch, WindowFeaturizer, WindowStore, build_store
 
-__all__ = ["Batch", "WindowSpec", "WindowStore", "build_store", "load_spec", "preset"]
+__all__ = ["Batch", "WindowFeaturizer", "WindowSpec", "WindowStore", "build_store", "load_spec", "preset"]

@@ -206,10 +206,10 @@ class _Plan:
         modulo the stride r (all ticks ≡ 0, then ≡ 1, …), so the N history samples of a window, its
         M+1 targets and its J contact states are consecutive rows: a batch is one block copy per
         window and table. The control-frame pose depends on the window, so a pose table keeps each
-        tick's position (relative to its episode's first tick, for float32 precision), the first two
-        columns of its rotation matrix and a 1, and a rotation table the whole matrix; :meth:`gather`
-        maps the pose rows to the normalised R0ᵀ(p − p0) and 6-D rotation of R0ᵀR with one small
-        matrix product per window.
+        tick's position p (relative to its episode's first tick, for float32 precision), the first
+        two columns of its rotation matrix R and a 1, and a frame table (R, (Rᵀp)ᵀ, 1) for the tick
+        as a control frame; :meth:`gather` maps the pose rows to the normalised R0ᵀ(p − p0) and the
+        6-D rotation of R0ᵀR with one small matrix product per window.
         """
         x_plain, x_pos, x_rot = self._columns(self.spec.inputs)
         y_plain, y_pos, y_rot = self._columns(self.spec.targets)
@@ -222,7 +222,7 @@ class _Plan:
         fy = fx if same else np.zeros((rows_total, self.tgt_width), dtype=np.float32)
         fc = np.zeros((rows_total, contacts.shape[1]), dtype=bool)
         pose = np.zeros((rows_total, 10), dtype=np.float32) if self.pose else None
-        rot = np.zeros((rows_total, 9), dtype=np.float32) if self.pose else None
+        frame = np.zeros((rows_total, 13), dtype=np.float32) if self.pose else None
         chunk = 1 << 16
         for start in range(0, total, chunk):
             rows = np.asarray(base[start:start + chunk])
@@ -236,45 +236,46 @@ class _Plan:
                 if same:
                     break
             fc[dest] = contacts[start:start + len(rows)]
-            if pose is not None and rot is not None:
+            if pose is not None and frame is not None:
                 p, q = self.raw_slices[self.pose[0]], self.raw_slices[self.pose[1]]
                 first = offsets[np.searchsorted(offsets, ticks, side="right") - 1]
                 m = quat_to_matrix(rows[:, q].astype(np.float64))
+                rel = rows[:, p].astype(np.float64) - np.asarray(base[first][:, p], dtype=np.float64)
                 block = np.empty((len(rows), 10), dtype=np.float32)
-                block[:, :3] = rows[:, p].astype(np.float64) - np.asarray(base[first][:, p], dtype=np.float64)
+                block[:, :3] = rel
                 block[:, 3:9] = matrix_to_rot6d(m)
                 block[:, 9] = 1.0
                 pose[dest] = block
-                rot[dest] = m.reshape(len(rows), 9)
+                # as a control frame: (R row-major, (Rᵀp)ᵀ, 1), the features that build w in gather
+                frame[dest] = np.concatenate([m.reshape(len(rows), 9), np.einsum("ti,tij->tj", rel, m),
+                                              np.ones((len(rows), 1))], axis=1)
         act = ((np.asarray(actions, dtype=np.float64) - a_mean) / a_std).astype(np.float32)
         return _Tables(
             stride=r, per_residue=per_residue,
             x=_windows(fx, self.spec.history), y=_windows(fy, self.spec.horizon + 1),
             contact=_windows(fc, self.spec.contact_horizon) if self.spec.contact_horizon else None,
             action=act, contact_width=contacts.shape[1],
-            pose=None if pose is None else _windows(pose, self.spec.history + self.spec.horizon), rot=rot,
+            pose=None if pose is None else _windows(pose, self.spec.history + self.spec.horizon), frame=frame,
             x_pose=_PoseColumns.of(x_mean, x_std, x_pos, x_rot), y_pose=_PoseColumns.of(y_mean, y_std, y_pos, y_rot))
 
     def gather(self, tables: _Tables, anchors: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(x, y, action, contact) of the windows at ``anchors`` from :meth:`tables`."""
         n = self.spec.history
-        k0 = anchors - self.spec.past_ticks
-        start = (k0 % tables.stride) * tables.per_residue + k0 // tables.stride
+        quotient, residue = np.divmod(anchors - self.spec.past_ticks, tables.stride)
+        start = residue * tables.per_residue + quotient
         x = tables.x[start]
         y = tables.y[start + (n - 1)]
         act = np.take(tables.action, anchors, axis=0, mode="clip")
         contact = tables.contact[start + (n - 1)] if tables.contact is not None else \
             np.zeros((len(anchors), 0, tables.contact_width), dtype=bool)
-        if tables.pose is None or tables.rot is None:
+        if tables.pose is None or tables.frame is None:
             return x, y, act, contact
         g = tables.pose[start]  # (B, N+M, 10): the history samples, then the targets after k
-        r0 = np.take(tables.rot, start, axis=0, mode="clip").reshape(len(anchors), 3, 3)  # the control frame
         # rows (p, c0, c1, 1) @ w = ((R0ᵀp − R0ᵀp0 − mean_p)/std_p, (R0ᵀc0, R0ᵀc1 − mean_r)/std_r), with
-        # the input statistics in columns 0–8 and the target statistics in 9–17; w is linear in
-        # (R0, (R0ᵀp0)ᵀ, 1), so one small matrix product builds it for the whole batch
-        p0_r0 = np.matmul(g[:, :1, :3], r0)[:, 0]
-        feats = np.concatenate([r0.reshape(len(anchors), 9), p0_r0, np.ones((len(anchors), 1), np.float32)], axis=1)
-        w = np.matmul(feats, tables.pose_map).reshape(len(anchors), 10, 18)
+        # the input statistics in columns 0–8 and the target statistics in 9–17; w is linear in the
+        # control frame's (R0, (R0ᵀp0)ᵀ, 1), so one small matrix product builds it for the whole batch
+        frame = np.take(tables.frame, start, axis=0, mode="clip")
+        w = np.matmul(frame, tables.pose_map).reshape(len(anchors), 10, 18)
         for out, rows, cols, wc in ((x, g[:, :n], tables.x_pose, w[..., :9]),
                                     (y, g[:, n - 1:], tables.y_pose, w[..., 9:])):
             if cols.contiguous is not None:
@@ -326,7 +327,7 @@ class _Tables:
     action: np.ndarray
     contact_width: int
     pose: np.ndarray | None
-    rot: np.ndarray | None
+    frame: np.ndarray | None
     x_pose: _PoseColumns
     y_pose: _PoseColumns
 
@@ -371,6 +372,47 @@ class _Moments:
     def result(self) -> tuple[np.ndarray, np.ndarray]:
         assert self.mean is not None and self.m2 is not None
         return self.mean, np.sqrt(self.m2 / self.n)
+
+
+class WindowFeaturizer:
+    """Eq. 1 windows from raw per-tick rows, for live control loops and replays of logged runs.
+
+    Rows are the layout fields a spec needs, flattened and concatenated in layout order
+    (:attr:`raw_fields`, float32), exactly as a window store's base array holds them; the
+    features are computed the way store statistics are, so a live loop and a replay of its log
+    produce identical windows.
+    """
+
+    def __init__(self, spec: WindowSpec) -> None:
+        spec.validate()
+        self.spec = spec
+        self.raw_fields = _raw_fields(spec)
+        self.width = spec.layout.width(self.raw_fields)
+        self._plan = _Plan(spec, self.raw_fields)
+
+    def rows(self, episode: Episode) -> np.ndarray:
+        """The raw rows ``(T, width)`` of an episode."""
+        return episode.flat(self.raw_fields)
+
+    def row(self, fields: dict[str, np.ndarray]) -> np.ndarray:
+        """One raw row from per-tick field values (float32, as a logged episode stores them)."""
+        return np.concatenate([np.asarray(fields[n], dtype=np.float32).reshape(-1) for n in self.raw_fields])
+
+    def features(self, base: np.ndarray, anchors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Unnormalised encoder inputs ``(B, N, Fin)`` and targets ``(B, M+1, Ftgt)`` at ``anchors``.
+
+        ``base`` holds raw rows; every anchor needs r(N-1) rows before it and the target horizon
+        after it (for encoder inputs alone, pass rows up to the anchor and ignore the targets).
+        """
+        return self._plan.features(base, np.asarray(anchors, dtype=np.int64))
+
+    def inputs(self, base: np.ndarray, anchors: np.ndarray) -> np.ndarray:
+        """Encoder inputs only ``(B, N, Fin)``: rows after the anchors are not needed."""
+        anchors = np.asarray(anchors, dtype=np.int64)
+        need = int(anchors.max()) + self.spec.future_ticks + 1 if len(anchors) else 0
+        if need > len(base):
+            base = np.concatenate([base, np.repeat(base[-1:], need - len(base), axis=0)])
+        return self._plan.features(base, anchors)[0]
 
 
 def _raw_fields(spec: WindowSpec) -> list[str]:

@@ -1,0 +1,90 @@
+"""Run logs of deployments: ``RUNDIR/run.mcap`` (robot topics + ``/latent``), ``metrics.json``, ``run.json``."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import OscError
+from ..io.mcap_reader import read_columns, read_episode
+from ..io.mcap_writer import write_episode
+from ..io.topics import LATENT_TOPIC, latent_topic
+from ..layout import Episode, Layout
+
+RUN_MCAP = "run.mcap"
+METRICS = "metrics.json"
+RUN_INFO = "run.json"
+
+
+@dataclass
+class LatentLog:
+    """Per-planning-step latent state: ``mu``, ``log_var``, ``z`` (z as decoded, drive dims overwritten)
+    of shape (T, D); ``drive_dims`` (K,); ``drive_value`` (T, K); ``phase``, ``stance_counter`` (T,);
+    ``stamps_ns`` (T,) the tick (from the run start) of the window each latent encodes."""
+
+    mu: np.ndarray
+    log_var: np.ndarray
+    z: np.ndarray
+    drive_dims: np.ndarray
+    drive_value: np.ndarray
+    phase: np.ndarray
+    stance_counter: np.ndarray
+    stamps_ns: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.stamps_ns)
+
+
+def write_run(rundir: str | Path, episode: Episode, latent: LatentLog | None, metrics: dict[str, Any],
+              info: dict[str, Any], *, overwrite: bool = True) -> Path:
+    """Write a run directory atomically (built under ``.<name>.partial``, then renamed)."""
+    rundir = Path(rundir)
+    if rundir.exists() and not overwrite:
+        raise OscError(f"{rundir} already exists")
+    tmp = rundir.parent / f".{rundir.name}.partial"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    extra = []
+    if latent is not None and len(latent):
+        extra.append(latent_topic(latent.mu, latent.log_var, latent.z, latent.drive_dims, latent.drive_value,
+                                  latent.phase, latent.stance_counter, latent.stamps_ns))
+    write_episode(tmp / RUN_MCAP, episode, extra=extra)
+    (tmp / METRICS).write_text(json.dumps(metrics, indent=2, sort_keys=True, allow_nan=False) + "\n")
+    (tmp / RUN_INFO).write_text(json.dumps(info, indent=2, sort_keys=True, allow_nan=False) + "\n")
+    if rundir.exists():
+        shutil.rmtree(rundir)
+    tmp.rename(rundir)
+    return rundir
+
+
+def run_mcap(path: str | Path) -> Path:
+    """The MCAP file of a run directory, or ``path`` itself if it is an MCAP file."""
+    path = Path(path)
+    if path.is_dir():
+        if not (path / RUN_MCAP).is_file():
+            raise OscError(f"{path}: not a run directory (no {RUN_MCAP})")
+        return path / RUN_MCAP
+    if not path.is_file():
+        raise OscError(f"{path}: no such file or directory")
+    return path
+
+
+def read_run(path: str | Path, layout: Layout) -> tuple[Episode, dict[str, np.ndarray] | None]:
+    """The robot episode of a run log and its ``/latent`` columns (None if it has none)."""
+    f = run_mcap(path)
+    episode = read_episode(f, layout)
+    cols = read_columns(f, [LATENT_TOPIC]) if _has_topic(f, LATENT_TOPIC) else {}
+    return episode, (dict(cols[LATENT_TOPIC]) if LATENT_TOPIC in cols else None)
+
+
+def _has_topic(path: Path, topic: str) -> bool:
+    from ..io.mcap_reader import McapFile
+
+    with McapFile(path) as f:
+        return f.channel_for(topic) is not None
