@@ -2,9 +2,10 @@
 
 Bare: robosuite's ``env.step`` on the same task and OSC_POSITION controller with random
 actions (a reset every 100 steps). Generation: ``generate_fn(n_trajectories)`` — by default the
-expert rollouts with state assembly into episodes; it returns the number of ticks produced, and
-its control steps are ticks minus one reset state per trajectory. Both run warm, alternating, in
-one process; the medians of the repeats are compared.
+whole dataset generation on the same warm env: expert rollouts, state assembly, MCAP and LeRobot
+writing, content hash, quality metrics and manifest (``--no-write`` leaves the writing out); it
+returns the number of ticks produced, and its control steps are ticks minus one reset state per
+trajectory. Both run warm, alternating, in one process; the medians of the repeats are compared.
 
     python benchmarks/bench_reach.py --trajectories 40 --bare-steps 1200 --repeats 2
 """
@@ -14,13 +15,17 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
+from oscdata.io.dataset import DatasetBuilder
+from oscdata.layout import ARM
 from oscdata.sim.arm import ReachEnv
-from oscdata.sim.reach_rollout import iter_reach_episodes
+from oscdata.sim.reach_rollout import iter_reach_episodes, reach_quality
 
 
 def bare_steps_per_s(env: ReachEnv, steps: int, seed: int = 0) -> float:
@@ -37,14 +42,25 @@ def bare_steps_per_s(env: ReachEnv, steps: int, seed: int = 0) -> float:
     return steps / (time.perf_counter() - t0)
 
 
-def default_generate_fn(env: ReachEnv, seed: int = 0) -> Callable[[int], int]:
-    """Generation as the dataset builder runs it, minus writing: returns ticks produced."""
+def default_generate_fn(env: ReachEnv, seed: int = 0, write: bool = True) -> Callable[[int], int]:
+    """Generation as ``osc generate reach`` runs it (with ``write``, into a temporary dataset): ticks produced."""
     offset = [0]
 
     def generate(n: int) -> int:
         start = offset[0]
         offset[0] += n
-        return sum(len(ep) for ep in iter_reach_episodes(env, seed, range(start, start + n)))
+        episodes = iter_reach_episodes(env, seed, range(start, start + n))
+        if not write:
+            return sum(len(ep) for ep in episodes)
+        with tempfile.TemporaryDirectory(prefix="bench-reach-") as tmp:
+            builder = DatasetBuilder(Path(tmp) / "reach", ARM, generator={"name": "bench", "config": {}},
+                                     seeds={"dataset": seed}, robot_model={"file": "robosuite/panda", "sha256": None})
+            ticks = 0
+            for i, ep in enumerate(episodes):
+                builder.add_episode(i, ep)
+                ticks += len(ep)
+            builder.commit(quality=reach_quality)
+        return ticks
 
     return generate
 
@@ -55,10 +71,11 @@ def run(
     repeats: int = 2,
     generate_fn: Callable[[int], int] | None = None,
     env: ReachEnv | None = None,
+    write: bool = True,
 ) -> dict[str, object]:
     """Measure both and return a JSON-able summary."""
     env = env or ReachEnv()
-    gen = generate_fn or default_generate_fn(env)
+    gen = generate_fn or default_generate_fn(env, write=write)
     env.reset(0)
     for _ in range(60):  # numba compilation and caches
         env.step(np.zeros(3))
@@ -83,6 +100,7 @@ def run(
         "repeats": {"bare": bare, "generation": steps_gen},
         "n_trajectories": n_trajectories,
         "bare_steps": bare_steps,
+        "includes_writing": write and generate_fn is None,
     }
 
 
@@ -92,8 +110,9 @@ def main() -> None:
     ap.add_argument("--bare-steps", type=int, default=1200)
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--json", help="also write the summary to this file")
+    ap.add_argument("--no-write", action="store_true", help="time the simulation without writing the dataset")
     args = ap.parse_args()
-    out = run(args.trajectories, args.bare_steps, args.repeats)
+    out = run(args.trajectories, args.bare_steps, args.repeats, write=not args.no_write)
     text = json.dumps(out, indent=2)
     print(text)
     if args.json:
