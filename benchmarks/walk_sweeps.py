@@ -1,0 +1,73 @@
+"""The latent-walking acceptance sweeps on a trained trot model, with the numbers printed.
+
+    python benchmarks/walk_sweeps.py MODEL [--root models] [--injection lock|dim] [--tracking wbc|joint]
+        [--walk-s 60] [--sweep-s 20] [--runs-dir DIR] [--json OUT.json] [--dataset DIR]
+
+Checks (:mod:`oscdata.control.walking_sweeps`): 60 s at v_x = 0.3 m/s without a fall and within
+30 % of the command, the secondary latent dimension lagging the drive by 90° ± 25°, mean
+swing-foot height strictly increasing over amplitudes 0.5–1.25× natural, step frequency within
+15 % of 1/T over periods 0.8–1.2× natural, and a halt (< 0.05 m/s, no fall) when the amplitude
+ramps to zero and stays there. The drive analysis runs first if the model has none.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from oscdata.control.walking import ensure_drive, walking_config, with_tracking
+from oscdata.control.walking_sweeps import walking_sweeps
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.3f}"
+    return str(v)
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    """Run the sweeps and print one line per run and the verdicts."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("model")
+    ap.add_argument("--root", default="models")
+    ap.add_argument("--dataset", default=None)
+    ap.add_argument("--injection", default="lock", choices=("lock", "dim"))
+    ap.add_argument("--tracking", default="wbc", choices=("wbc", "joint"))
+    ap.add_argument("--walk-s", type=float, default=60.0)
+    ap.add_argument("--sweep-s", type=float, default=20.0)
+    ap.add_argument("--runs-dir", default=None)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    loaded, drive, analysed = ensure_drive(args.model, root=args.root, dataset=args.dataset)
+    print(f"model {loaded.model_id}: drive dim {drive.dim} (natural period {drive.period_s:.3f} s, amplitude "
+          f"{drive.amplitude:.3f}, centre {drive.center:.3f}), secondary dim {drive.secondary_dim} "
+          f"({drive.secondary_lag_deg:.1f}° in the training data){' — analysed now' if analysed else ''}")
+    cfg = with_tracking(walking_config(injection=args.injection), mode=args.tracking)
+
+    def on_run(name: str, s: dict[str, Any]) -> None:
+        print(f"{name:>16}: " + "  ".join(f"{k}={_fmt(v)}" for k, v in s.items()), flush=True)
+
+    res = walking_sweeps(loaded, drive, cfg, walk_s=args.walk_s, sweep_s=args.sweep_s, runs_dir=args.runs_dir,
+                         on_run=on_run)
+    w = res["walk"]
+    print(f"walk {args.walk_s:g} s: fell={w['fell']}  mean forward speed {_fmt(w['mean_forward_speed_mps'])} m/s "
+          f"(pass {w['pass_speed']})  secondary lag {_fmt(w['secondary_lag_deg'])}° (pass {w['pass_lag']})")
+    print(f"amplitude sweep swing heights {[_fmt(h) for h in res['amplitude']['swing_heights_m']]} m "
+          f"(pass {res['amplitude']['pass_increasing']})")
+    print(f"period sweep relative step-frequency errors {res['period']['relative_frequency_error']} "
+          f"(pass {res['period']['pass_within_15pct']})")
+    h = res["halt"]
+    print(f"amplitude ramp to 0 and hold: fell={h['fell']} final speed {_fmt(h['final_speed_mps'])} m/s "
+          f"(pass {h['pass_halt']})")
+    r = res["ramp"]
+    print(f"amplitude ramp to 0 over the whole run: fell={r['fell']} final speed {_fmt(r['final_speed_mps'])} m/s")
+    print(f"all pass: {res['all_pass']}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=2, sort_keys=True) + "\n")
+    return res
+
+
+if __name__ == "__main__":
+    main()

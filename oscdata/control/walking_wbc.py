@@ -1,0 +1,300 @@
+"""Tracking controllers for decoded walking plans: a whole-body-controller analogue and plain joint PD.
+
+A decoded plan X̂^+ holds the states at the window anchor k−1 and every r ticks after it. Both
+trackers read it at the current tick by linear interpolation between the decoder's samples.
+
+:class:`PlanWBC` follows the paper's split: the decoded base motion is tracked by a stance force
+quadratic program over a single-rigid-body model (desired base acceleration towards the planned
+base velocity and the decoded yaw rate, PD on the decoded base height and on a level attitude,
+friction pyramid, normal-force bounds scaled by the predicted contact probability, forces
+regularised towards the decoded contact forces), mapped to stance-leg torques by the leg
+Jacobians; swing legs track the decoded joint angles with joint PD. Which legs are in stance is
+the performance predictor's call (or the decoded normal force's, for models without one). The
+planned base velocity is by default the one the decoded stance feet imply (planted feet sweep
+backwards in the base frame as the base moves forwards), which stays consistent with the plan
+when the drive stops the stepping: the decoded base velocity follows the commanded twist the
+decoder is conditioned on even when the decoded feet stand still.
+
+:class:`JointPD` tracks the decoded joint angles on every leg with PD and adds the decoded joint
+torques as feed-forward.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import quadprog
+
+from ..errors import OscError
+from ..sim.quadruped import ROBOT_MASS, JointCommand, TickState
+from ..sim.trot_expert import COMPOSITE_COM, COMPOSITE_INERTIA
+from ..windows import WindowSpec
+from ..windows.frames import rot6d_to_matrix
+
+#: Rows of the friction pyramid and normal-force bounds per foot (as in the trot expert's QP).
+_FRICTION_ROWS = ((0, 0, 1), (0, 0, -1), (-1, 0, 1), (1, 0, 1), (0, -1, 1), (0, 1, 1))
+_GRAVITY = 9.81
+#: Decoded normal force (N) above which a foot counts as in stance for models without a contact predictor.
+DECODED_CONTACT_N = 10.0
+
+
+def target_columns(spec: WindowSpec) -> dict[str, slice]:
+    """Columns of every target field in the decoder's output features (``base_quat`` as its 6-D rotation)."""
+    out: dict[str, slice] = {}
+    col = 0
+    for n in spec.targets:
+        w = spec.feature_width(n)
+        out[n] = slice(col, col + w)
+        col += w
+    return out
+
+
+class PlanReader:
+    """Linear interpolation of a decoded plan at a tick offset from its anchor."""
+
+    def __init__(self, spec: WindowSpec) -> None:
+        self.stride = spec.stride
+        self.last = spec.horizon
+        self.cols = target_columns(spec)
+
+    def weights(self, offset: float) -> tuple[int, float]:
+        """Sample index j and weight w of ``offset`` ticks after the anchor: (1 − w)·X̂_j + w·X̂_{j+1}."""
+        if self.last == 0:
+            return 0, 0.0
+        j = min(max(int(offset // self.stride), 0), self.last - 1)
+        return j, min(max((offset - j * self.stride) / self.stride, 0.0), 1.0)
+
+    def at(self, plan: np.ndarray, name: str, offset: float) -> np.ndarray:
+        """Field ``name`` of the plan at ``offset`` ticks after the anchor."""
+        j, w = self.weights(offset)
+        c = self.cols[name]
+        a = plan[j, c]
+        return a if self.last == 0 else a + w * (plan[j + 1, c] - a)
+
+    def rate(self, plan: np.ndarray, name: str, offset: float, dt: float, span: int = 0) -> np.ndarray:
+        """Time derivative of field ``name`` at ``offset``: the slope between the bracketing samples,
+        widened by ``span`` samples on either side (clipped to the plan) to average out decoder noise."""
+        if self.last == 0:
+            return np.zeros(self.cols[name].stop - self.cols[name].start)
+        j, _ = self.weights(offset)
+        lo, hi = max(0, j - span), min(self.last, j + 1 + span)
+        c = self.cols[name]
+        return (plan[hi, c] - plan[lo, c]) / ((hi - lo) * self.stride * dt)
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    """Gains of both trackers (``mode`` picks one: ``wbc`` or ``joint``)."""
+
+    mode: str = "wbc"
+    swing_kp: float = 60.0
+    swing_kd: float = 1.5
+    #: joint PD on stance legs (``joint`` mode); ``wbc`` mode uses ``stance_kd`` only
+    stance_kp: float = 20.0
+    stance_kd: float = 1.0
+    #: scale of the decoded joint torques added as feed-forward (``joint`` mode, and swing legs in ``wbc``)
+    feedforward: float = 1.0
+    swing_feedforward: float = 0.0
+    #: joint angle targets are read this many ticks after the current tick
+    lead_ticks: float = 1.0
+    contact_threshold: float = 0.5
+    #: the base velocity target is the decoded velocity this many ticks after the current tick
+    velocity_lead_ticks: float = 8.0
+    #: ``decoded``: track the decoded base velocity; ``feet``: the velocity the decoded stance feet imply
+    velocity_source: str = "feet"
+    #: decoder samples either side of the velocity lead the stance-feet slope is taken over
+    velocity_span: int = 1
+    kv_xy: float = 12.0
+    kp_z: float = 120.0
+    kd_z: float = 15.0
+    kp_roll_pitch: float = 150.0
+    kd_roll_pitch: float = 15.0
+    kd_yaw: float = 10.0
+    friction: float = 0.6
+    fz_min: float = 5.0
+    fz_max: float = 180.0
+    wrench_weights: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 100.0, 100.0, 10.0)
+    #: weight pulling the stance forces towards the decoded contact forces
+    force_prior: float = 1e-3
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("wbc", "joint"):
+            raise OscError(f"tracking mode must be wbc or joint, got {self.mode!r}")
+        if self.velocity_source not in ("decoded", "feet"):
+            raise OscError(f"velocity source must be decoded or feet, got {self.velocity_source!r}")
+        for name in ("swing_kp", "swing_kd", "stance_kp", "stance_kd", "feedforward", "swing_feedforward",
+                     "lead_ticks", "velocity_lead_ticks", "kv_xy", "kp_z", "kd_z", "kp_roll_pitch",
+                     "kd_roll_pitch", "kd_yaw", "friction", "fz_min", "force_prior", "velocity_span"):
+            if getattr(self, name) < 0:
+                raise OscError(f"tracking setting {name} must be >= 0, got {getattr(self, name)}")
+        if not 0.0 < self.contact_threshold < 1.0:
+            raise OscError(f"contact threshold must be in (0, 1), got {self.contact_threshold}")
+        if not self.fz_max > self.fz_min:
+            raise OscError("fz_max must exceed fz_min")
+
+
+def stance_probability(reader: PlanReader, plan: np.ndarray, contact: np.ndarray | None, offset: float) -> np.ndarray:
+    """Per-foot stance probability at ``offset``: the performance predictor's, or 0/1 from the decoded
+    normal force when the model has no predictor."""
+    if contact is not None:
+        j, w = reader.weights(offset)
+        if len(contact) == 1:
+            return contact[0]
+        return contact[j] + w * (contact[j + 1] - contact[j])
+    fz = reader.at(plan, "contact_force", offset)[2::3]
+    return (fz > DECODED_CONTACT_N).astype(np.float64)
+
+
+class JointPD:
+    """PD on the decoded joint angles and rates plus the decoded torques as feed-forward."""
+
+    def __init__(self, spec: WindowSpec, config: TrackingConfig, rate_hz: float) -> None:
+        self.cfg, self.reader, self.dt = config, PlanReader(spec), 1.0 / rate_hz
+
+    def command(self, s: TickState, plan: np.ndarray, contact: np.ndarray | None,
+                frame: tuple[np.ndarray, np.ndarray]) -> JointCommand:
+        """The servo command of the current tick (one tick after the plan's anchor)."""
+        cfg, rd = self.cfg, self.reader
+        off = 1.0 + cfg.lead_ticks
+        q_des = rd.at(plan, "joint_pos", off).tolist()
+        dq_des = rd.rate(plan, "joint_pos", off, self.dt).tolist()
+        tau_ff = (rd.at(plan, "joint_torque", 1.0) * cfg.feedforward).tolist()
+        stance = stance_probability(rd, plan, contact, 1.0) > cfg.contact_threshold
+        kp, kd = [], []
+        for leg in range(4):
+            kp += [cfg.stance_kp if stance[leg] else cfg.swing_kp] * 3
+            kd += [cfg.stance_kd if stance[leg] else cfg.swing_kd] * 3
+        return JointCommand(q_des, dq_des, kp, kd, tau_ff)
+
+
+class PlanWBC:
+    """Stance force QP on the decoded base motion, joint PD on the decoded swing-leg angles."""
+
+    def __init__(self, spec: WindowSpec, config: TrackingConfig, rate_hz: float) -> None:
+        needed = ("joint_pos", "base_lin_vel", "base_ang_vel", "base_pos")
+        missing = [n for n in needed if n not in spec.targets]
+        if missing:
+            raise OscError(f"the whole-body tracker needs decoded {', '.join(missing)}; use joint tracking")
+        self.cfg, self.reader, self.dt = config, PlanReader(spec), 1.0 / rate_hz
+        self.control_frame = spec.control_frame
+        self._weights = np.array(config.wrench_weights)
+        self._templates: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.last_forces = np.zeros((4, 3))
+
+    def _matrices(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        cached = self._templates.get(n)
+        if cached is None:
+            mu = self.cfg.friction
+            cmat = np.zeros((3 * n, 6 * n))
+            for i in range(n):
+                for r, (cx, cy, cz) in enumerate(_FRICTION_ROWS):
+                    cmat[3 * i:3 * i + 3, 6 * i + r] = (cx, cy, cz * (mu if r >= 2 else 1.0))
+            template = np.zeros((6, 3 * n))
+            for i in range(n):
+                template[0:3, 3 * i:3 * i + 3] = np.eye(3)
+            cached = (template, cmat)
+            self._templates[n] = cached
+        return cached
+
+    def forces(self, arms: np.ndarray, wrench: np.ndarray, fz_max: np.ndarray, prior: np.ndarray) -> np.ndarray:
+        """Ground forces ``(n, 3)`` (world) of the stance feet at ``arms`` (relative to the centre of mass)
+        that best produce ``wrench``, close to ``prior``, inside the friction pyramid and force bounds."""
+        n = len(arms)
+        template, cmat = self._matrices(n)
+        a = template.copy()
+        rx, ry, rz = arms[:, 0], arms[:, 1], arms[:, 2]
+        zero = np.zeros(n)
+        a[3] = np.stack([zero, -rz, ry], axis=1).ravel()
+        a[4] = np.stack([rz, zero, -rx], axis=1).ravel()
+        a[5] = np.stack([-ry, rx, zero], axis=1).ravel()
+        aw = a.T * self._weights
+        reg = max(self.cfg.force_prior, 1e-6)
+        g = aw @ a + reg * np.eye(3 * n)
+        rhs = aw @ wrench + reg * prior.ravel()
+        bounds = np.zeros(6 * n)
+        bounds[0::6] = np.minimum(self.cfg.fz_min, fz_max)
+        bounds[1::6] = -fz_max
+        return quadprog.solve_qp(g, rhs, cmat, bounds)[0].reshape(n, 3)
+
+    def command(self, s: TickState, plan: np.ndarray, contact: np.ndarray | None,
+                frame: tuple[np.ndarray, np.ndarray]) -> JointCommand:
+        """The servo command of the current tick; ``frame`` is the window's control frame (p0, R0) in the world."""
+        cfg, rd, dt = self.cfg, self.reader, self.dt
+        rot = np.array(s.rot).reshape(3, 3)
+        pos = np.array(s.pos)
+        p0, r0 = frame
+        # decoded base height in the world, and the decoded velocity and yaw rate a little ahead
+        rel = rd.at(plan, "base_pos", 1.0).astype(np.float64)
+        z_plan = float((p0 + r0 @ rel)[2]) if self.control_frame else float(rel[2])
+        v_off = 1.0 + cfg.velocity_lead_ticks
+        v_plan_b = rd.at(plan, "base_lin_vel", v_off).astype(np.float64)
+        if cfg.velocity_source == "feet" and "foot_pos" in rd.cols:
+            # the base velocity the decoded stance feet imply: planted feet sweep backwards in the base frame
+            planted = stance_probability(rd, plan, contact, v_off) > cfg.contact_threshold
+            if planted.any():
+                v_feet = rd.rate(plan, "foot_pos", v_off, dt, cfg.velocity_span).reshape(4, 3)[planted]
+                v_plan_b = -v_feet.mean(axis=0).astype(np.float64)
+        w_plan_b = rd.at(plan, "base_ang_vel", v_off).astype(np.float64)
+        if self.control_frame and "base_quat" in rd.cols:
+            r_plan = r0 @ rot6d_to_matrix(rd.at(plan, "base_quat", v_off).astype(np.float64))
+        else:
+            r_plan = rot
+        v_plan = r_plan @ v_plan_b
+        wz_plan = float((r_plan @ w_plan_b)[2])
+        lin_w, ang_w = np.array(s.lin_w), np.array(s.ang_w)
+        roll, pitch, yaw = s.rpy()
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        acc = np.array([cfg.kv_xy * (v_plan[0] - lin_w[0]), cfg.kv_xy * (v_plan[1] - lin_w[1]),
+                        cfg.kp_z * (z_plan - pos[2]) - cfg.kd_z * lin_w[2]])
+        whx, why = cy * ang_w[0] + sy * ang_w[1], -sy * ang_w[0] + cy * ang_w[1]
+        al_x = -cfg.kp_roll_pitch * roll - cfg.kd_roll_pitch * whx
+        al_y = -cfg.kp_roll_pitch * pitch - cfg.kd_roll_pitch * why
+        alpha = np.array([cy * al_x - sy * al_y, sy * al_x + cy * al_y, cfg.kd_yaw * (wz_plan - ang_w[2])])
+        inertia = np.array(COMPOSITE_INERTIA).reshape(3, 3)
+        torque = rot @ (inertia @ (rot.T @ alpha))
+        wrench = np.concatenate([ROBOT_MASS * (acc + np.array([0.0, 0.0, _GRAVITY])), torque])
+
+        p_stance = stance_probability(rd, plan, contact, 1.0)
+        stance = p_stance > cfg.contact_threshold
+        feet_b = np.array(s.feet).reshape(4, 3)
+        q_des = list(s.q)
+        dq_des = [0.0] * 12
+        kp = [0.0] * 12
+        kd = [0.0] * 12
+        tau_ff = [0.0] * 12
+        legs = np.flatnonzero(stance)
+        forces = np.zeros((4, 3))
+        if len(legs):
+            com = pos + rot @ np.array(COMPOSITE_COM)
+            arms = (pos + feet_b[legs] @ rot.T) - com
+            fz_max = cfg.fz_max * np.clip((p_stance[legs] - cfg.contact_threshold) / (1.0 - cfg.contact_threshold),
+                                          0.05, 1.0)
+            prior = (rd.at(plan, "contact_force", 1.0).reshape(4, 3)[legs].astype(np.float64)
+                     if "contact_force" in rd.cols else np.zeros((len(legs), 3)))
+            forces[legs] = self.forces(arms, wrench, fz_max, prior)
+        self.last_forces = forces
+        q_plan = rd.at(plan, "joint_pos", 1.0 + cfg.lead_ticks)
+        dq_plan = rd.rate(plan, "joint_pos", 1.0 + cfg.lead_ticks, dt)
+        tau_plan = rd.at(plan, "joint_torque", 1.0) if "joint_torque" in rd.cols else np.zeros(12)
+        for leg in range(4):
+            k = 3 * leg
+            if stance[leg]:
+                f_b = rot.T @ forces[leg]
+                jac = np.array(s.jac[leg]).reshape(3, 3)
+                tau_ff[k:k + 3] = (-(jac.T @ f_b)).tolist()
+                dq_des[k:k + 3] = dq_plan[k:k + 3].tolist()
+                kd[k:k + 3] = [cfg.stance_kd] * 3
+            else:
+                q_des[k:k + 3] = q_plan[k:k + 3].tolist()
+                dq_des[k:k + 3] = dq_plan[k:k + 3].tolist()
+                kp[k:k + 3] = [cfg.swing_kp] * 3
+                kd[k:k + 3] = [cfg.swing_kd] * 3
+                tau_ff[k:k + 3] = (tau_plan[k:k + 3] * cfg.swing_feedforward).tolist()
+        return JointCommand(q_des, dq_des, kp, kd, tau_ff)
+
+
+def make_tracker(spec: WindowSpec, config: TrackingConfig, rate_hz: float) -> JointPD | PlanWBC:
+    """The tracker ``config.mode`` names."""
+    return PlanWBC(spec, config, rate_hz) if config.mode == "wbc" else JointPD(spec, config, rate_hz)

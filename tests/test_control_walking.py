@@ -1,0 +1,285 @@
+"""Closed-loop latent walking: schedules, pushes, the gait lock, metrics, and a short deployment end to end."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import typer
+from oscdata.cli.deploy import app as deploy_app
+from typer.testing import CliRunner
+
+from oscdata.control.runlog import read_run
+from oscdata.control.schedules import Push, parse_direction, parse_push, parse_schedule
+from oscdata.control.walking import (
+    deploy_trot,
+    initial_phase,
+    step_frequency,
+    toe_heights,
+    touchdowns,
+    walking_config,
+    with_tracking,
+)
+from oscdata.control.walking_lock import GaitComponent
+from oscdata.control.walking_wbc import JointPD, PlanReader, PlanWBC, TrackingConfig
+from oscdata.drive import DriveAnalysis
+from oscdata.errors import OscError
+from oscdata.io.dataset import write_dataset
+from oscdata.layout import QUADRUPED, Episode
+from oscdata.model import load, preset, train_dataset
+from oscdata.sim.quadruped import ROBOT_MASS, TOE_RADIUS, QuadrupedSim
+from oscdata.sim.trot_rollout import TrotConfig, simulate_trot_episode
+
+runner = CliRunner()
+#: ``osc deploy`` as the main application registers it
+osc = typer.Typer()
+osc.add_typer(deploy_app, name="deploy")
+META = {"generator": {"name": "test", "config": {}}, "seeds": {"dataset": 0},
+        "robot_model": {"file": "a1.urdf", "sha256": None}}
+
+
+# -- schedules and pushes ---------------------------------------------------------------------------
+
+def test_constant_ramp_and_multi_knot_schedules() -> None:
+    s = parse_schedule("1.5", "--amplitude")
+    assert s.constant and np.allclose(s.per_tick(5)[:, 0], 1.5)
+    r = parse_schedule("1.0:0.0", "--amplitude")
+    v = r.per_tick(5)[:, 0]
+    np.testing.assert_allclose(v, [1.0, 0.75, 0.5, 0.25, 0.0])
+    assert r.at(0.0)[0] == 1.0 and r.at(1.0)[0] == 0.0 and r.at(2.0)[0] == 0.0
+    h = parse_schedule("1:1:0", "--amplitude")
+    np.testing.assert_allclose(h.values(np.array([0.0, 0.25, 0.5, 0.75, 1.0]))[:, 0], [1, 1, 1, 0.5, 0])
+    c = parse_schedule("0.3,0,0:0,0,0.5", "--command", dims=3)
+    np.testing.assert_allclose(c.at(0.5), [0.15, 0.0, 0.25])
+    assert str(c) == "0.3,0,0:0,0,0.5"
+
+
+@pytest.mark.parametrize(("text", "kw", "needle"), [
+    ("", {}, "empty"),
+    ("1.0:x", {}, "'x' is not a number"),
+    ("nan", {}, "not a finite number"),
+    ("0.3,0", {"dims": 3}, "3 comma-separated numbers"),
+    ("1:-1", {"minimum": 0.0}, "below the minimum"),
+    ("0.5:0", {"positive": True}, "must be positive"),
+])
+def test_bad_schedules_raise_one_clear_error(text: str, kw: dict, needle: str) -> None:
+    with pytest.raises(OscError, match=needle):
+        parse_schedule(text, "--opt", **kw)
+
+
+def test_push_parsing_and_directions() -> None:
+    p = parse_push("60@5:0.1")
+    assert p == Push(60.0, 5.0, 0.1, 90.0)
+    np.testing.assert_allclose(p.vector(0.0), (0.0, 60.0, 0.0), atol=1e-12)
+    np.testing.assert_allclose(p.vector(math.pi / 2), (-60.0, 0.0, 0.0), atol=1e-12)
+    assert parse_push("10@0:1", "-y").direction_deg == -90.0
+    assert parse_push("10@0:1", "x").direction_deg == 0.0
+    assert parse_direction("-x") == 180.0 and parse_direction("45") == 45.0
+    np.testing.assert_allclose(parse_push("10@0:1", "45").vector(0.0), (10 / math.sqrt(2), 10 / math.sqrt(2), 0.0))
+
+
+@pytest.mark.parametrize(("text", "needle"), [
+    ("60@5", "FORCE_N@TIME_S:DURATION_S"),
+    ("60:5@0.1", "FORCE_N@TIME_S:DURATION_S"),
+    ("a@5:0.1", "not a number"),
+    ("-5@5:0.1", "force must be >= 0"),
+    ("5@-1:0.1", "time must be >= 0"),
+    ("5@1:0", "duration must be > 0"),
+])
+def test_bad_pushes(text: str, needle: str) -> None:
+    with pytest.raises(OscError, match=needle):
+        parse_push(text)
+
+
+def test_bad_direction() -> None:
+    with pytest.raises(OscError, match="use x, -x, y, -y or an angle"):
+        parse_direction("up")
+
+
+def test_walking_config_rejects_impossible_runs() -> None:
+    with pytest.raises(OscError, match="positive"):
+        walking_config(seconds=0)
+    with pytest.raises(OscError, match="after the end"):
+        walking_config(seconds=1, pushes=(parse_push("10@2:0.1"),))
+    with pytest.raises(OscError, match="injection"):
+        walking_config(injection="both")
+    with pytest.raises(OscError, match="tracking mode"):
+        with_tracking(walking_config(), mode="magic")
+
+
+# -- phase, gait lock and metrics --------------------------------------------------------------------
+
+def test_initial_phase_recovers_a_sinusoid() -> None:
+    t = np.arange(400)  # whole periods: the harmonic is orthogonal to the fundamental
+    period = 200.0
+    for phi in (0.3, 2.0, 5.5):
+        x = 1.7 + 2.0 * np.sin(2 * np.pi * t / period + phi) + 0.3 * np.sin(2 * (2 * np.pi * t / period + phi))
+        got = initial_phase(x, t, period, at_tick=0)
+        assert abs((got - phi + np.pi) % (2 * np.pi) - np.pi) < 1e-9
+        assert abs(initial_phase(x, t, period, at_tick=50) - (phi + np.pi / 2) % (2 * np.pi)) < 1e-9
+
+
+def test_gait_lock_moves_the_cycle_to_the_drive_phase() -> None:
+    rng = np.random.default_rng(0)
+    psi = np.linspace(0, 6 * np.pi, 600)
+    coef = rng.normal(size=(6, 5))
+    mean = rng.normal(size=5)
+    from oscdata.control.walking_lock import phase_features
+
+    z = mean + phase_features(psi, 3) @ coef
+    g = GaitComponent.fit(z, psi, harmonics=3)
+    np.testing.assert_allclose(g.coef, coef, atol=1e-9)
+    np.testing.assert_allclose(g.mean, mean, atol=1e-9)
+    ph, rho = g.encoded_phase(z[123])
+    assert abs((ph - psi[123] + np.pi) % (2 * np.pi) - np.pi) < 1e-3 and abs(rho - 1.0) < 1e-3
+    locked = g.lock(z[40], psi[300], 1.0)
+    np.testing.assert_allclose(locked, z[300], atol=1e-2)
+    # zero amplitude leaves the mean plus whatever is not gait; without feedback, the mean alone
+    np.testing.assert_allclose(g.lock(z[77], 1.0, 0.0), mean, atol=1e-2)
+    off = np.full(5, 0.5)
+    np.testing.assert_allclose(g.lock(z[77] + off, 1.0, 0.0, feedback=0.0), mean, atol=1e-12)
+
+
+def test_touchdowns_and_step_frequency() -> None:
+    rate = 400
+    t = np.arange(4 * rate)
+    stance = ((t % 200) < 120)  # 2 Hz, 60 % duty
+    contact = np.stack([stance, np.roll(stance, 100), np.roll(stance, 100), stance], axis=1)
+    contact[5::97] = ~contact[5::97]  # single-tick flickers are not steps
+    td = touchdowns(contact)
+    assert [len(x) for x in td] == [7, 8, 8, 7]
+    assert step_frequency(contact, rate) == pytest.approx(2.0, rel=1e-2)
+    assert step_frequency(np.ones((400, 4), bool), rate) is None
+
+
+def test_toe_heights_are_zero_on_the_ground() -> None:
+    n = 3
+    data = {f.name: np.zeros((n, *f.shape), dtype=f.np_dtype) for f in QUADRUPED.fields}
+    data["base_quat"][:, 3] = 1.0
+    data["base_pos"][:, 2] = 0.3
+    data["foot_pos"][:, :, 2] = -(0.3 - TOE_RADIUS)
+    data["foot_pos"][1, 2, 2] += 0.05
+    h = toe_heights(Episode(QUADRUPED, data))
+    expected = np.zeros((n, 4))
+    expected[1, 2] = 0.05
+    np.testing.assert_allclose(h, expected, atol=1e-6)
+
+
+def test_plan_reader_interpolates_between_decoder_samples() -> None:
+    spec = preset("trot").window
+    reader = PlanReader(spec)
+    width = sum(spec.feature_width(n) for n in spec.targets)
+    plan = np.arange(spec.horizon + 1, dtype=np.float64)[:, None] * np.ones((1, width))  # sample j holds j
+    assert reader.weights(0.0) == (0, 0.0) and reader.weights(6.0) == (1, 0.5)
+    np.testing.assert_allclose(reader.at(plan, "joint_pos", 6.0), 1.5)
+    np.testing.assert_allclose(reader.at(plan, "joint_pos", 1e6), spec.horizon)  # clipped to the last sample
+    np.testing.assert_allclose(reader.rate(plan, "foot_pos", 3.0, 1 / 400), 1 / (spec.stride / 400))
+    assert reader.cols["base_quat"].stop - reader.cols["base_quat"].start == 6
+
+
+def test_wbc_holds_a_standing_robot_on_a_still_plan() -> None:
+    spec = preset("trot").window
+    reader = PlanReader(spec)
+    width = sum(spec.feature_width(n) for n in spec.targets)
+    with QuadrupedSim() as sim:
+        s = sim.sense()
+    row = np.zeros(width)
+    cols = reader.cols
+    row[cols["joint_pos"]] = s.q
+    row[cols["foot_pos"]] = s.feet
+    row[cols["contact_force"]] = np.tile([0.0, 0.0, ROBOT_MASS * 9.81 / 4], 4)
+    row[cols["gravity"]] = (0.0, 0.0, -1.0)
+    row[cols["base_quat"]] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+    plan = np.repeat(row[None], spec.horizon + 1, axis=0)
+    contact = np.ones((spec.contact_horizon, 4))
+    wbc = PlanWBC(spec, TrackingConfig(), 400)
+    frame = (np.array(s.pos), np.array(s.rot).reshape(3, 3))
+    cmd = wbc.command(s, plan, contact, frame)
+    assert cmd.kp == [0.0] * 12  # every leg in stance: forces, no position servo
+    total = wbc.last_forces.sum(axis=0)
+    assert total[2] == pytest.approx(ROBOT_MASS * 9.81, rel=0.05)
+    assert abs(total[0]) < 2.0 and abs(total[1]) < 2.0
+    swing = np.ones((spec.contact_horizon, 4))
+    swing[:, 0] = 0.0
+    cmd = wbc.command(s, plan, swing, frame)
+    assert cmd.kp[:3] == [60.0] * 3 and cmd.kp[3:] == [0.0] * 9
+    np.testing.assert_allclose(cmd.q_des[:3], s.q[:3], atol=1e-6)
+    pd = JointPD(spec, TrackingConfig(mode="joint"), 400).command(s, plan, swing, frame)
+    assert pd.kp[:3] == [60.0] * 3 and pd.kp[3:] == [20.0] * 9
+
+
+# -- end to end ----------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def trot_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A small trot model trained for seconds on 20 s of expert trotting simulated here (it keeps the robot up
+    for a few seconds under the gait lock, not more)."""
+    tmp = tmp_path_factory.mktemp("walk")
+    cfg = TrotConfig(episode_s=10.0, warmup_s=0.5)
+    eps = [simulate_trot_episode(seed, config=cfg, index=seed) for seed in range(2)]
+    ds = write_dataset(tmp / "trot20s", QUADRUPED, eps, **META)
+    base = preset("trot")
+    small = replace(base.model, encoder_hidden=(128, 128), decoder_hidden=(128, 128), predictor_hidden=(32,))
+    recipe = replace(base, model=small,
+                     train=replace(base.train, epochs=10, batch_size=128, samples_per_epoch=8192, kl_warmup_epochs=1,
+                                   threads=1))
+    return train_dataset(ds, recipe, seed=0, root=tmp / "models").path
+
+
+@pytest.mark.slow
+def test_short_closed_loop_trot_logs_a_consistent_run(trot_model: Path, tmp_path: Path) -> None:
+    cfg = walking_config(seconds=2.0, amplitude="1.0:0.5", pushes=(parse_push("20@1.5:0.05", "-y"),))
+    run, path = deploy_trot(trot_model, tmp_path / "run", cfg)
+    # the drive analysis ran on the training data and is stored with the model
+    drive = load(trot_model).drive
+    assert drive is not None and DriveAnalysis.from_dict(drive).dim == run.info["drive"]["dim"]
+    assert run.info["drive_analysed_now"]
+    metrics = json.loads((path / "metrics.json").read_text())
+    info = json.loads((path / "run.json").read_text())
+    assert metrics["fell"] == run.metrics["fell"] is False
+    start = info["latent_start_tick"]
+    episode, latent = read_run(path, QUADRUPED)
+    assert latent is not None
+    n_lat = len(episode) - start
+    assert len(latent["mu"]) == n_lat > 0
+    # each latent is stamped with the anchor of its window, the tick before the one it controls
+    np.testing.assert_array_equal(latent["stamp"], (np.arange(start, start + n_lat) - 1) * QUADRUPED.period_ns)
+    # the drive dimension of z is center + A sin^3(phase), A ramping from 1.0 to 0.5 of the natural one
+    d = run.info["drive"]
+    ticks = round(cfg.seconds * 400)
+    amp = np.linspace(1.0, 0.5, ticks)[:n_lat] * d["amplitude"]
+    expected = d["center"] + amp * np.sin(latent["phase"]) ** 3
+    np.testing.assert_allclose(latent["z"][:, d["dim"]], expected, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(latent["drive_value"][:, 0], expected, rtol=1e-5, atol=1e-5)
+    # the push was applied and logged on /push, the warm-up ran the expert at the commanded speed
+    push = episode.data["push_force"]
+    norm = np.linalg.norm(push, axis=1)
+    assert np.count_nonzero(norm) == 20 and norm.max() == pytest.approx(20.0)
+    assert np.flatnonzero(norm)[0] == start + 600
+    assert np.allclose(episode.data["cmd_twist"][start:], [0.3, 0.0, 0.0])
+    assert 0.0 < episode.data["cmd_twist"][start // 4, 0] < 0.3
+    for key in ("mean_forward_speed_mps", "mean_swing_foot_height_m", "step_frequency_hz", "secondary_lag_deg",
+                "final_speed_mps", "fall_time_s"):
+        assert key in metrics
+
+
+@pytest.mark.slow
+def test_deploy_cli_runs_and_rejects_bad_values(trot_model: Path, tmp_path: Path) -> None:
+    out = tmp_path / "cli-run"
+    r = runner.invoke(osc, ["deploy", "trot", str(trot_model), "--seconds", "0.5", "--out", str(out),
+                                   "--injection", "dim", "--tracking", "joint", "--stance-ticks", "10"])
+    assert r.exit_code == 0, r.output
+    assert (out / "run.mcap").is_file() and (out / "metrics.json").is_file()
+    for args, needle in ((["--amplitude", "1:x"], "'x' is not a number"),
+                         (["--push", "40@1"], "FORCE_N@TIME_S:DURATION_S"),
+                         (["--command", "0.3,0"], "3 comma-separated numbers"),
+                         (["--period", "0"], "must be positive"),
+                         (["--seconds", "1", "--push", "40@5:0.1"], "after the end")):
+        r = runner.invoke(osc, ["deploy", "trot", str(trot_model), "--out", str(tmp_path / "bad"), *args])
+        assert r.exit_code != 0 and "Traceback" not in r.output
+        assert needle in " ".join(r.output.split()), r.output
+    assert not (tmp_path / "bad").exists()
