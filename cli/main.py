@@ -6,7 +6,7 @@ import sys
 
 import typer
 
-from . import dataset, demo, deploy, generate, importer, models, replay, train, windows
+from . import dataset, demo, deploy, deploy_reach, generate, importer, models, replay, train, windows
 
 app = typer.Typer(name="osc", help="oscdata: robot datasets, beta-VAE latent spaces and latent drives.",
                   no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
@@ -16,6 +16,7 @@ app.add_typer(importer.app, name="import")
 app.add_typer(windows.app, name="windows")
 app.command(name="train")(train.train)
 app.add_typer(models.app, name="models")
+deploy.app.command(name="reach")(deploy_reach.reach)
 app.add_typer(deploy.app, name="deploy")
 app.command(name="replay")(replay.replay)
 app.command(name="demo")(demo.demo)

@@ -53,7 +53,9 @@ def analyse_drive(latents: Sequence[np.ndarray], sample_rate_hz: float, *, band_
 
     The gait frequency is the strongest spectral peak (Welch, averaged over episodes) within
     ``band_hz`` over all dimensions; the drive dimension is the one with the most power there;
-    its natural amplitude is half its 1st–99th percentile range and its period 1/f. The secondary
+    its natural amplitude is that of the A·sin³ wave with the same fundamental at the gait frequency
+    (sin³ = (3 sin − sin 3·)/4, so A = 4/3 of the fundamental amplitude, measured per window so slow
+    drifts from changing commands do not count), and its period 1/f. The secondary
     dimension is the one whose cross-spectrum with the drive at the gait frequency is strongest
     in quadrature (|P_xy|·|sin(lag)|); its lag is reported in degrees (positive: it lags the drive).
     """
@@ -81,8 +83,7 @@ def analyse_drive(latents: Sequence[np.ndarray], sample_rate_hz: float, *, band_
         denom = a - 2 * b + c
         if denom != 0:
             freq += float(0.5 * (a - c) / denom) * float(f[1] - f[0])
-    x_all = np.concatenate([s[:, dim] for s in segs])
-    lo, hi = np.percentile(x_all, [1, 99])
+    amplitude = _sin3_amplitude([s[:, dim] for s in segs], freq, sample_rate_hz, nperseg)
     center = float(np.mean(np.concatenate([np.asarray(z)[:, dim] for z in latents])))
     best, best_score, best_lag = -1, -1.0, 0.0
     for d in range(dims):
@@ -96,9 +97,21 @@ def analyse_drive(latents: Sequence[np.ndarray], sample_rate_hz: float, *, band_
         score = abs(pxy) * abs(np.sin(lag))
         if score > best_score:
             best, best_score, best_lag = d, score, lag
-    return DriveAnalysis(dim=dim, frequency_hz=freq, period_s=1.0 / freq, amplitude=float((hi - lo) / 2),
+    return DriveAnalysis(dim=dim, frequency_hz=freq, period_s=1.0 / freq, amplitude=amplitude,
                          center=center, secondary_dim=best, secondary_lag_deg=float(np.degrees(best_lag)),
                          power_at_gait=[float(v) for v in psd[peak]], sample_rate_hz=float(sample_rate_hz))
+
+
+def _sin3_amplitude(series: list[np.ndarray], freq: float, rate: float, window: int) -> float:
+    """4/3 of the mean fundamental amplitude at ``freq`` over consecutive windows of ``window`` samples."""
+    t = np.arange(window) / rate
+    basis = np.exp(-2j * np.pi * freq * t)
+    amps = []
+    for x in series:
+        for start in range(0, len(x) - window + 1, window):
+            w = x[start:start + window]
+            amps.append(2.0 * abs(np.dot(w - w.mean(), basis)) / window)
+    return float(4.0 / 3.0 * np.mean(amps))
 
 
 def phase_lag_deg(x: np.ndarray, y: np.ndarray, frequency_hz: float, sample_rate_hz: float) -> float:

@@ -5,7 +5,8 @@ Positions are in the robot base frame (the ``robot0_base`` body). The arm runs r
 mode ``"desired"``), so an action is the normalised change of the end-effector set-point and the
 controller holds a fixed orientation goal: gripper pointing straight down. MuJoCo state is read
 directly (robosuite observables are switched off), and arm–table contacts are counted at every
-physics step.
+physics step. :class:`JointReachEnv` is the same scene under robosuite's ``JOINT_POSITION``
+controller with absolute joint targets, for deploying joint-space planners.
 """
 
 from __future__ import annotations
@@ -18,7 +19,15 @@ import numpy as np
 
 from ..errors import OscError
 from ..layout.arm import ARM
-from .arm_ik import ARM_JOINTS, BASE_BODY, GRIP_SITE, GRIPPER_DOWN, HOME_QPOS, import_robosuite_quietly
+from .arm_ik import (
+    ARM_JOINTS,
+    BASE_BODY,
+    GRIP_SITE,
+    GRIPPER_DOWN,
+    HOME_QPOS,
+    PandaKinematics,
+    import_robosuite_quietly,
+)
 
 import_robosuite_quietly()
 
@@ -171,10 +180,11 @@ class ReachEnv:
     """
 
     layout = ARM
+    _task_class: type[_ReachTask] = _ReachTask
 
     def __init__(self, config: ReachConfig | None = None):
         self.config = config or ReachConfig()
-        self._task = _ReachTask(
+        self._task = self._task_class(
             self.config,
             robots="Panda",
             controller_configs=self.config.controller_config(),
@@ -241,14 +251,18 @@ class ReachEnv:
         self._task.goal_world = self.base_pos + self.base_rot @ goal
         self.robot.init_qpos = q0.copy()
         self._task.reset()
+        self._anchor_controller()
+        self._sync()
+        self.tick = 0
+
+    def _anchor_controller(self) -> None:
+        """Set the freshly reset arm controller's goal to the start state."""
         ctrl = self.robot.composite_controller.get_controller(ARM_CONTROLLER)
         # robosuite resets the goal in world coordinates although inputs are in the base frame;
         # re-anchor it, and hold a fixed down-pointing orientation by updating the desired goal
         ctrl.set_goal_update_mode("desired")
         ctrl.goal_pos = self.ee_pos
         ctrl.goal_ori = GRIPPER_DOWN.copy()
-        self._sync()
-        self.tick = 0
 
     def step(self, action: np.ndarray) -> None:
         """Apply one control tick: the normalised set-point delta ``action`` (3,), clipped to [-1, 1]."""
@@ -357,3 +371,156 @@ class ReachEnv:
         buffers["goal_pos"][k] = self._goal
         buffers["success"][k] = self.is_success(ee, vel)
         return vel
+
+
+# -- joint-position control (deployment) ---------------------------------------------------------
+
+#: Panda joint velocity limits (rad/s), Franka Emika datasheet; MuJoCo does not enforce them.
+PANDA_VELOCITY_LIMITS = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])
+
+
+@dataclass(frozen=True)
+class JointReachConfig(ReachConfig):
+    """The reach task with robosuite's ``JOINT_POSITION`` part controller on absolute joint targets.
+
+    The controller is robosuite's computed-torque PD, ``τ = M(q)(kp (q* − q) − kd q̇) + bias``, with
+    ``kd = 2 ζ √kp``. With ``joint_ramp`` the target moves linearly from the previous target to the
+    new one over the control period (a first-order hold), otherwise it steps at each tick.
+    """
+
+    joint_kp: float = 300.0
+    joint_damping_ratio: float = 1.0
+    joint_ramp: bool = True
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not (self.joint_kp > 0 and self.joint_damping_ratio > 0):
+            raise OscError("joint controller kp and damping ratio must be positive")
+
+    def controller_config(self) -> dict:
+        """robosuite composite controller config: the Panda default with JOINT_POSITION (absolute) on the arm."""
+        cfg = load_composite_controller_config(robot="Panda")
+        cfg["body_parts"][ARM_CONTROLLER].update(
+            {
+                "type": "JOINT_POSITION",
+                "input_type": "absolute",
+                "impedance_mode": "fixed",
+                "kp": self.joint_kp,
+                "damping_ratio": self.joint_damping_ratio,
+                "qpos_limits": None,
+                "interpolation": None,
+            }
+        )
+        return cfg
+
+
+class _LinearRamp:
+    """First-order hold of joint targets across the physics substeps of one control tick.
+
+    robosuite 1.5's ``LinearInterpolator`` divides the remaining distance by the remaining steps but
+    restarts from the segment start every substep, so its ramp is not linear; this one is.
+    """
+
+    order = 1
+
+    def __init__(self, start: np.ndarray, substeps: int) -> None:
+        self.start = np.array(start, dtype=np.float64)
+        self.goal = self.start.copy()
+        self.substeps = int(substeps)
+        self.step = 0
+
+    def set_goal(self, goal: np.ndarray) -> None:
+        self.start, self.goal = self.goal, np.array(goal, dtype=np.float64)
+        self.step = 0
+
+    def get_interpolated_goal(self) -> np.ndarray:
+        self.step = min(self.step + 1, self.substeps)
+        return self.start + (self.goal - self.start) * (self.step / self.substeps)
+
+
+class _JointReachTask(_ReachTask):
+    """The reach task that also records the arm's peak joint speed and closest approach to the joint limits."""
+
+    def __init__(self, config: ReachConfig, **kwargs: object):
+        self.monitor: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.peak_speed_ratio = 0.0
+        self.min_limit_margin = np.inf
+        super().__init__(config, **kwargs)
+
+    def _reset_internal(self) -> None:
+        super()._reset_internal()
+        self.peak_speed_ratio = 0.0
+        self.min_limit_margin = np.inf
+
+    def record(self) -> None:
+        """Fold the current joint positions and speeds into the running extremes."""
+        if self.monitor is None:
+            return
+        qadr, vadr, lower, upper, vlim = self.monitor
+        d = self.sim.data._data
+        q = d.qpos[qadr]
+        self.peak_speed_ratio = max(self.peak_speed_ratio, float(np.max(np.abs(d.qvel[vadr]) / vlim)))
+        self.min_limit_margin = min(self.min_limit_margin, float(min(np.min(q - lower), np.min(upper - q))))
+
+    def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
+        super()._pre_action(action, policy_step)
+        self.record()  # every physics step, so peaks between control ticks are seen
+
+
+class JointReachEnv(ReachEnv):
+    """The reach environment driven by absolute joint-position targets at 20 Hz (for deploying planners).
+
+    Same scene, goal marker, state readout and table-contact counting as :class:`ReachEnv`;
+    :meth:`step` takes 7 joint angles (rad), which must lie inside the joint limits. At every
+    physics step the peak joint speed (as a fraction of :data:`PANDA_VELOCITY_LIMITS`) and the
+    smallest distance to a joint limit are recorded (:attr:`peak_speed_ratio`, :attr:`min_limit_margin`).
+    """
+
+    _task_class = _JointReachTask
+
+    def __init__(self, config: JointReachConfig | None = None):
+        super().__init__(config or JointReachConfig())
+        self.velocity_limits = PANDA_VELOCITY_LIMITS.copy()
+        self._substeps = round(self._task.control_timestep / self._task.model_timestep)
+        self._kin = PandaKinematics(self.model)
+        self._task.monitor = (self._qadr, self._vadr, self.lower, self.upper, self.velocity_limits)
+
+    @property
+    def peak_speed_ratio(self) -> float:
+        """Largest |q̇_j| / v_max,j over every physics step since the last reset."""
+        return self._task.peak_speed_ratio
+
+    @property
+    def min_limit_margin(self) -> float:
+        """Smallest distance (rad) of any joint to its range over every physics step since the last reset."""
+        return self._task.min_limit_margin
+
+    def _anchor_controller(self) -> None:
+        ctrl = self.robot.composite_controller.get_controller(ARM_CONTROLLER)
+        q = self.joint_pos
+        ctrl.interpolator = _LinearRamp(q, self._substeps) if self.config.joint_ramp else None
+        ctrl.goal_qpos = q
+        self._task.record()
+
+    def step(self, action: np.ndarray) -> None:
+        """Apply one control tick: track the absolute joint target ``action`` (7,) rad, inside the joint limits."""
+        q = np.asarray(action, dtype=np.float64)
+        if q.shape != (7,) or not np.isfinite(q).all():
+            raise OscError(f"joint target must be 7 finite angles, got {action!r}")
+        if np.any(q < self.lower) or np.any(q > self.upper):
+            raise OscError("joint target outside the joint limits")
+        self._action[:7] = q
+        self._task.step(self._action)
+        self._sync()
+        self._task.record()
+        self.tick += 1
+
+    @property
+    def joint_target(self) -> np.ndarray:
+        """The joint controller's current target (rad)."""
+        return np.array(self.robot.composite_controller.get_controller(ARM_CONTROLLER).goal_qpos, dtype=np.float64)
+
+    @property
+    def setpoint(self) -> np.ndarray:
+        """Grip-site position of the current joint target (base frame, m)."""
+        return self._kin.fk(self.joint_target)
