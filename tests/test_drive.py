@@ -108,3 +108,16 @@ def test_analysis_finds_drive_dimension_amplitude_period_and_lag() -> None:
     t = np.arange(2000) / rate
     assert abs(phase_lag_deg(np.sin(2 * np.pi * f * t), np.sin(2 * np.pi * f * t - 1.0), f, rate)
                - math.degrees(1.0)) < 1
+
+
+def test_analysis_flips_a_leading_secondary_so_it_lags() -> None:
+    rate, f = 100.0, 2.0
+    t = np.arange(3000) / rate
+    rng = np.random.default_rng(1)
+    z = rng.normal(0, 0.05, size=(3000, 3))
+    z[:, 0] += np.sin(2 * np.pi * f * t) ** 3
+    z[:, 2] += 0.7 * np.sin(2 * np.pi * f * t + np.pi / 2)  # leads the drive by 90°
+    a = analyse_drive([z], rate)
+    assert a.dim == 0 and a.secondary_dim == 2 and a.secondary_sign == -1
+    assert abs(a.secondary_lag_deg - 90) < 10
+    assert abs(phase_lag_deg(z[:, 0], a.secondary_sign * z[:, 2], f, rate) - 90) < 10

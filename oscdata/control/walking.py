@@ -615,7 +615,11 @@ def walking_metrics(episode: Episode, latent: LatentLog, drive: DriveAnalysis, *
                     lags[str(dim)] = phase_lag_deg(dv, latent.mu[la:, dim].astype(np.float64), f, rate)
             out["lag_deg_per_dim"] = lags
             out["secondary_dim"] = drive.secondary_dim
-            out["secondary_lag_deg"] = lags.get(str(drive.secondary_dim))
+            out["secondary_sign"] = drive.secondary_sign
+            if drive.secondary_dim != drive.dim:
+                # the lag of the secondary signal, secondary_sign · μ[secondary_dim]
+                sec = drive.secondary_sign * latent.mu[la:, drive.secondary_dim].astype(np.float64)
+                out["secondary_lag_deg"] = phase_lag_deg(dv, sec, f, rate)
     return out
 
 

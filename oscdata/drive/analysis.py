@@ -24,6 +24,8 @@ class DriveAnalysis:
     secondary_lag_deg: float
     power_at_gait: list[float]
     sample_rate_hz: float
+    #: the secondary signal is ``secondary_sign · z[secondary_dim]`` (a latent's sign is arbitrary)
+    secondary_sign: int = 1
 
     def period_ticks(self, rate_hz: float) -> float:
         """The natural period in ticks of a loop running at ``rate_hz``."""
@@ -57,7 +59,9 @@ def analyse_drive(latents: Sequence[np.ndarray], sample_rate_hz: float, *, band_
     (sin³ = (3 sin − sin 3·)/4, so A = 4/3 of the fundamental amplitude, measured per window so slow
     drifts from changing commands do not count), and its period 1/f. The secondary
     dimension is the one whose cross-spectrum with the drive at the gait frequency is strongest
-    in quadrature (|P_xy|·|sin(lag)|); its lag is reported in degrees (positive: it lags the drive).
+    in quadrature (|P_xy|·|sin(lag)|). A latent dimension's sign is arbitrary, so the secondary
+    signal is that dimension times ``secondary_sign``, chosen so that it lags the drive; the lag
+    (in (0°, 180°)) is reported in degrees.
     """
     nperseg = int(round(window_s * sample_rate_hz))
     segs = _segments(latents, nperseg)
@@ -97,8 +101,11 @@ def analyse_drive(latents: Sequence[np.ndarray], sample_rate_hz: float, *, band_
         score = abs(pxy) * abs(np.sin(lag))
         if score > best_score:
             best, best_score, best_lag = d, score, lag
+    sign = 1 if best_lag >= 0 else -1
+    lag = best_lag if sign > 0 else best_lag + np.pi
     return DriveAnalysis(dim=dim, frequency_hz=freq, period_s=1.0 / freq, amplitude=amplitude,
-                         center=center, secondary_dim=best, secondary_lag_deg=float(np.degrees(best_lag)),
+                         center=center, secondary_dim=best, secondary_lag_deg=float(np.degrees(lag)),
+                         secondary_sign=sign,
                          power_at_gait=[float(v) for v in psd[peak]], sample_rate_hz=float(sample_rate_hz))
 
 
