@@ -12,8 +12,6 @@ loop uses, and the result is written as ``RUNDIR/replay.mcap`` (the log's robot 
 from __future__ import annotations
 
 import json
-import os
-import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +24,7 @@ import torch
 
 from .. import __version__
 from ..errors import OscError
+from ..io.atomic import atomic_dir
 from ..io.mcap_writer import write_episode
 from ..io.rosbag_import import import_rosbag, load_mapping
 from ..io.topics import latent_topic
@@ -145,13 +144,13 @@ def replay(log: str | Path, model: str | Path, out: str | Path, *, root: str | P
     loaded = load(model, root)
     episode, logged = read_log(log, loaded, mapping)
     result = replay_episode(episode, loaded, logged=logged, exact=exact, progress=progress)
-    out = Path(out)
-    if out.exists() and not overwrite:
-        raise OscError(f"{out} already exists")
-    tmp = out.parent / f".{out.name}.partial"
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir(parents=True)
+    with atomic_dir(out, overwrite=overwrite) as tmp:
+        _write_replay(tmp, log, mapping, episode, loaded, result)
+    return result, Path(out)
+
+
+def _write_replay(tmp: Path, log: str | Path, mapping: str | Path | None, episode: Episode, loaded: LoadedModel,
+                  result: Replay) -> None:
     n, d = result.mu.shape
     topic = latent_topic(result.mu, result.log_var, result.mu, np.zeros(0, dtype=np.uint32),
                          np.zeros((n, 0), dtype=np.float32), np.zeros(n), np.zeros(n, dtype=np.uint32),
@@ -175,7 +174,3 @@ def replay(log: str | Path, model: str | Path, out: str | Path, *, root: str | P
         "package_version": __version__,
     }
     (tmp / REPLAY_INFO).write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
-    if out.exists():
-        shutil.rmtree(out)
-    os.replace(tmp, out)
-    return result, out

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -11,7 +10,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import OscError
-from ..io.mcap_reader import read_columns, read_episode
+from ..io.atomic import atomic_dir
+from ..io.mcap_reader import McapFile, read_columns, read_episode
 from ..io.mcap_writer import write_episode
 from ..io.topics import LATENT_TOPIC, latent_topic
 from ..layout import Episode, Layout
@@ -43,24 +43,15 @@ class LatentLog:
 def write_run(rundir: str | Path, episode: Episode, latent: LatentLog | None, metrics: dict[str, Any],
               info: dict[str, Any], *, overwrite: bool = True) -> Path:
     """Write a run directory atomically (built under ``.<name>.partial``, then renamed)."""
-    rundir = Path(rundir)
-    if rundir.exists() and not overwrite:
-        raise OscError(f"{rundir} already exists")
-    tmp = rundir.parent / f".{rundir.name}.partial"
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir(parents=True)
     extra = []
     if latent is not None and len(latent):
         extra.append(latent_topic(latent.mu, latent.log_var, latent.z, latent.drive_dims, latent.drive_value,
                                   latent.phase, latent.stance_counter, latent.stamps_ns))
-    write_episode(tmp / RUN_MCAP, episode, extra=extra)
-    (tmp / METRICS).write_text(json.dumps(metrics, indent=2, sort_keys=True, allow_nan=False) + "\n")
-    (tmp / RUN_INFO).write_text(json.dumps(info, indent=2, sort_keys=True, allow_nan=False) + "\n")
-    if rundir.exists():
-        shutil.rmtree(rundir)
-    tmp.rename(rundir)
-    return rundir
+    with atomic_dir(rundir, overwrite=overwrite) as tmp:
+        write_episode(tmp / RUN_MCAP, episode, extra=extra)
+        (tmp / METRICS).write_text(json.dumps(metrics, indent=2, sort_keys=True, allow_nan=False) + "\n")
+        (tmp / RUN_INFO).write_text(json.dumps(info, indent=2, sort_keys=True, allow_nan=False) + "\n")
+    return Path(rundir)
 
 
 def run_mcap(path: str | Path) -> Path:
@@ -84,7 +75,5 @@ def read_run(path: str | Path, layout: Layout) -> tuple[Episode, dict[str, np.nd
 
 
 def _has_topic(path: Path, topic: str) -> bool:
-    from ..io.mcap_reader import McapFile
-
     with McapFile(path) as f:
         return f.channel_for(topic) is not None

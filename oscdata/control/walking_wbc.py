@@ -29,12 +29,11 @@ import quadprog
 
 from ..errors import OscError
 from ..sim.quadruped import ROBOT_MASS, JointCommand, TickState
-from ..sim.trot_expert import COMPOSITE_COM, COMPOSITE_INERTIA
+from ..sim.trot_expert import COMPOSITE_COM, COMPOSITE_INERTIA, stance_matrices
 from ..windows import WindowSpec
 from ..windows.frames import rot6d_to_matrix
 
 #: Rows of the friction pyramid and normal-force bounds per foot (as in the trot expert's QP).
-_FRICTION_ROWS = ((0, 0, 1), (0, 0, -1), (-1, 0, 1), (1, 0, 1), (0, -1, 1), (0, 1, 1))
 _GRAVITY = 9.81
 #: Decoded normal force (N) above which a foot counts as in stance for models without a contact predictor.
 DECODED_CONTACT_N = 10.0
@@ -186,15 +185,7 @@ class PlanWBC:
     def _matrices(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         cached = self._templates.get(n)
         if cached is None:
-            mu = self.cfg.friction
-            cmat = np.zeros((3 * n, 6 * n))
-            for i in range(n):
-                for r, (cx, cy, cz) in enumerate(_FRICTION_ROWS):
-                    cmat[3 * i:3 * i + 3, 6 * i + r] = (cx, cy, cz * (mu if r >= 2 else 1.0))
-            template = np.zeros((6, 3 * n))
-            for i in range(n):
-                template[0:3, 3 * i:3 * i + 3] = np.eye(3)
-            cached = (template, cmat)
+            cached = stance_matrices(n, self.cfg.friction)
             self._templates[n] = cached
         return cached
 

@@ -17,6 +17,7 @@ from typing import Any
 from .. import __version__
 from ..errors import OscError
 from ..layout import Episode, Layout, get_layout
+from .atomic import partial_dir, replace_dir
 from .card import render_dataset_card
 from .hashing import ContentHasher
 from .lerobot import LeRobotReader, LeRobotWriter, read_lerobot
@@ -75,7 +76,7 @@ class DatasetBuilder:
         self.formats = parse_formats(formats)
         if self.out.exists() and not overwrite:
             raise OscError(f"{self.out} already exists (pass --overwrite to replace it)")
-        self.partial = self.out.parent / f".{self.out.name}.partial"
+        self.partial = partial_dir(self.out)
         fingerprint = json.dumps({"generator": self.generator, "formats": self.formats, "seeds": seeds,
                                   "layout": layout.describe()}, sort_keys=True)
         state_path = self.partial / BUILD_STATE
@@ -190,20 +191,8 @@ class DatasetBuilder:
             manifest["source"] = source
         write_manifest(self.partial, manifest)
         (self.partial / "README.md").write_text(render_dataset_card(manifest))
-        _replace_dir(self.partial, self.out)
+        replace_dir(self.partial, self.out)
         return self.out
-
-
-def _replace_dir(src: Path, dst: Path) -> None:
-    """Rename ``src`` to ``dst``; an existing ``dst`` is moved aside first and removed afterwards."""
-    old = dst.parent / f".{dst.name}.old"
-    if old.exists():
-        shutil.rmtree(old)
-    if dst.exists():
-        dst.rename(old)
-    src.rename(dst)
-    if old.exists():
-        shutil.rmtree(old)
 
 
 def write_dataset(out: str | Path, layout: Layout, episodes: list[Episode], **kwargs: Any) -> Path:

@@ -49,6 +49,19 @@ COMPOSITE_COM = (-0.0183, -0.0014, -0.0223)
 _FRICTION_ROWS = ((0, 0, 1), (0, 0, -1), (-1, 0, 1), (1, 0, 1), (0, -1, 1), (0, 1, 1))
 
 
+def stance_matrices(n: int, friction: float) -> tuple[np.ndarray, np.ndarray]:
+    """For ``n`` stance feet: the wrench-map template (identity force rows, ``(6, 3n)``) and the
+    constraint matrix ``C`` (``(3n, 6n)``) of ``C.T f >= b`` (friction pyramid, normal-force bounds)."""
+    cmat = np.zeros((3 * n, 6 * n))
+    for i in range(n):
+        for r, (cx, cy, cz) in enumerate(_FRICTION_ROWS):
+            cmat[3 * i : 3 * i + 3, 6 * i + r] = (cx, cy, cz * (friction if r >= 2 else 1.0))
+    template = np.zeros((6, 3 * n))
+    for i in range(n):
+        template[0:3, 3 * i : 3 * i + 3] = np.eye(3)
+    return template, cmat
+
+
 @dataclass(frozen=True)
 class TrotExpertConfig:
     """Gait, placement, gains and QP settings of the trot expert."""
@@ -155,15 +168,7 @@ class TrotExpert:
         matrix ``C`` of ``C.T f >= b`` (friction pyramid, normal-force bounds)."""
         cached = self._constraints.get(n)
         if cached is None:
-            mu = self.config.friction
-            cmat = np.zeros((3 * n, 6 * n))
-            for i in range(n):
-                for r, (cx, cy, cz) in enumerate(_FRICTION_ROWS):
-                    cmat[3 * i : 3 * i + 3, 6 * i + r] = (cx, cy, cz * (mu if r >= 2 else 1.0))
-            template = np.zeros((6, 3 * n))
-            for i in range(n):
-                template[0:3, 3 * i : 3 * i + 3] = np.eye(3)
-            cached = (template, cmat)
+            cached = stance_matrices(n, self.config.friction)
             self._constraints[n] = cached
             self._reg[n] = self.config.force_regularisation * np.eye(3 * n)
         return cached
