@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 from dataclasses import replace
@@ -144,6 +145,27 @@ def test_gait_lock_moves_the_cycle_to_the_drive_phase() -> None:
     np.testing.assert_allclose(g.lock(z[77] + off, 1.0, 0.0, feedback=0.0), mean, atol=1e-12)
 
 
+def test_gait_lock_about_full_support_shrinks_the_cycle_towards_psi_zero_and_pi() -> None:
+    rng = np.random.default_rng(1)
+    psi = np.linspace(0, 6 * np.pi, 600)
+    mean, coef = rng.normal(size=4), rng.normal(size=(6, 4))
+    from oscdata.control.walking_lock import phase_features
+
+    z = mean + phase_features(psi, 3) @ coef
+    g = GaitComponent.fit(z, psi, harmonics=3)
+    support = mean + 0.5 * (phase_features(0.0, 3) + phase_features(np.pi, 3)) @ coef
+    np.testing.assert_allclose(g.mean + g.support(), support, atol=1e-9)
+    # full size: the same as about the mean; zero: the full-support latent at any phase
+    for target in (0.3, 2.0, 4.5):
+        np.testing.assert_allclose(g.lock(z[40], target, 1.0, centre="support"), g.lock(z[40], target, 1.0),
+                                   atol=1e-9)
+        np.testing.assert_allclose(g.lock(z[40], target, 0.0, feedback=0.0, centre="support"), support, atol=1e-9)
+    half = g.lock(z[40], 2.0, 0.5, feedback=0.0, centre="support")
+    np.testing.assert_allclose(half, 0.5 * (support + g.lock(z[40], 2.0, 1.0, feedback=0.0)), atol=1e-9)
+    with pytest.raises(OscError, match="centre"):
+        g.lock(z[0], 0.0, 1.0, centre="middle")
+
+
 def test_touchdowns_and_step_frequency() -> None:
     rate = 400
     t = np.arange(4 * rate)
@@ -210,6 +232,42 @@ def test_wbc_holds_a_standing_robot_on_a_still_plan() -> None:
     np.testing.assert_allclose(cmd.q_des[:3], s.q[:3], atol=1e-6)
     pd = JointPD(spec, TrackingConfig(mode="joint"), 400).command(s, plan, swing, frame)
     assert pd.kp[:3] == [60.0] * 3 and pd.kp[3:] == [20.0] * 9
+
+
+def test_wbc_scales_the_planned_travel_by_the_measured_stepping() -> None:
+    spec = preset("trot").window
+    reader = PlanReader(spec)
+    width = sum(spec.feature_width(n) for n in spec.targets)
+    with QuadrupedSim() as sim:
+        s = sim.sense()
+    row = np.zeros(width)
+    row[reader.cols["joint_pos"]] = s.q
+    row[reader.cols["base_quat"]] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+    plan = np.repeat(row[None], spec.horizon + 1, axis=0)
+    # the plan's feet sweep backwards at 0.3 m/s: the base is planned to travel forwards
+    offsets = np.arange(spec.horizon + 1) * spec.stride / 400.0
+    feet = np.tile(np.array(s.feet).reshape(4, 3), (spec.horizon + 1, 1, 1))
+    feet[:, :, 0] -= 0.3 * offsets[:, None]
+    plan[:, reader.cols["foot_pos"]] = feet.reshape(len(plan), 12)
+    contact = np.ones((spec.contact_horizon, 4))
+    frame = (np.array(s.pos), np.array(s.rot).reshape(3, 3))
+    cfg = TrackingConfig(stepping_ticks=10, stepping_full=0.25)
+    wbc = PlanWBC(spec, cfg, 400)
+    standing = copy.copy(s)
+    standing.contact = [True] * 4
+    for _ in range(10):  # the window fills with four-foot contact: no stepping, no travel
+        wbc.command(standing, plan, contact, frame)
+    assert wbc.last_targets["stepping"] == 0.0
+    assert np.allclose(wbc.last_targets["v_plan"][:2], 0.0)
+    trotting = copy.copy(s)
+    trotting.contact = [True, False, False, True]
+    for _ in range(10):  # two feet in the air: swing fraction 0.5 >= 0.25, the full planned travel
+        wbc.command(trotting, plan, contact, frame)
+    assert wbc.last_targets["stepping"] == 1.0
+    assert wbc.last_targets["v_plan"][0] == pytest.approx(0.3, abs=1e-6)
+    free = PlanWBC(spec, TrackingConfig(stepping_full=0.0), 400)
+    free.command(s, plan, contact, frame)
+    assert free.last_targets["v_plan"][0] == pytest.approx(0.3, abs=1e-6)
 
 
 # -- end to end ----------------------------------------------------------------------------------------

@@ -56,7 +56,7 @@ from ..windows.frames import quat_to_matrix
 from ..windows.index import split_episodes
 from .runlog import LatentLog, write_run
 from .schedules import Push, Schedule, parse_schedule
-from .walking_lock import GaitComponent
+from .walking_lock import CENTRES, GaitComponent
 from .walking_wbc import TrackingConfig, make_tracker
 
 #: Called with the number of ticks simulated since the previous call.
@@ -195,6 +195,8 @@ class WalkingConfig:
     #: drive at zero holds the gait's centre latent (the robot stands) instead of latents of a robot
     #: standing still, which the training data of a trotting expert never showed
     lock_fade: float = 0.25
+    #: what the locked cycle scales about: ``support`` (its full-support latent) or ``mean``
+    lock_centre: str = "support"
     warmup_s: float = 2.0
     #: Metrics skip this much of the start of latent control (the hand-over transient).
     settle_s: float = 1.0
@@ -215,6 +217,8 @@ class WalkingConfig:
             raise OscError("period must be a schedule of positive numbers (seconds)")
         if self.injection not in ("dim", "lock"):
             raise OscError(f"injection must be dim or lock, got {self.injection!r}")
+        if self.lock_centre not in CENTRES:
+            raise OscError(f"lock centre must be one of {', '.join(CENTRES)}, got {self.lock_centre!r}")
         if self.warmup_s < 0 or self.settle_s < 0:
             raise OscError("warm-up and settle times must be >= 0 s")
         if self.sim.rate_hz != QUADRUPED.rate_hz:
@@ -230,6 +234,7 @@ class WalkingConfig:
             "period": None if self.period is None else str(self.period), "stance_ticks": str(self.stance_ticks),
             "pushes": [p.to_dict() for p in self.pushes], "seed": self.seed, "injection": self.injection,
             "lock_harmonics": self.lock_harmonics, "lock_cycles": self.lock_cycles, "lock_fade": self.lock_fade,
+            "lock_centre": self.lock_centre,
             "warmup_s": self.warmup_s,
             "settle_s": self.settle_s, "tracking": asdict(self.tracking), "sim": asdict(self.sim),
         }
@@ -430,7 +435,7 @@ def run_walking(loaded: LoadedModel, drive: DriveAnalysis, config: WalkingConfig
                 if lock is not None:
                     rel = amplitude[i] / drive.amplitude
                     fb = min(1.0, rel / cfg.lock_fade) if cfg.lock_fade > 0 else 1.0
-                    z = lock.lock(mu, phases[i], rel, fb).astype(np.float32)
+                    z = lock.lock(mu, phases[i], rel, fb, cfg.lock_centre).astype(np.float32)
                 else:
                     z = mu.copy()
                 z[drive.dim] = value

@@ -8,6 +8,12 @@ latents of a gait whose phase is known (ψ is the phase of the drive dimension's
 phase of Eq. 6's sin³). Locking replaces the component at the encoded phase with the component at
 the drive's phase, scaled by the drive's relative amplitude; what is left of μ (command, speed,
 disturbances) is kept.
+
+The cycle scales about a centre: its mean, or (``centre="support"``) its full-support latent,
+the midpoint of the cycle at ψ = 0 and ψ = π, where the drive's sin³ crosses its centre and all
+four feet are down. About the full-support centre a drive of amplitude 0 holds a four-foot
+stance, which is what a smaller and smaller step converges to; about the mean it holds the
+average of the cycle, which for a trot is a pose halfway through the swing of one diagonal.
 """
 
 from __future__ import annotations
@@ -21,6 +27,8 @@ from ..errors import OscError
 
 #: Phases tried when reading the gait phase off a latent.
 GRID = 128
+#: What the gait cycle scales about.
+CENTRES = ("mean", "support")
 
 
 def phase_features(psi: np.ndarray | float, harmonics: int) -> np.ndarray:
@@ -88,15 +96,26 @@ class GaitComponent:
             object.__setattr__(self, "_grid_table", cached)
         return cached
 
-    def lock(self, mu: np.ndarray, psi: float, scale: float, feedback: float = 1.0) -> np.ndarray:
+    def support(self) -> np.ndarray:
+        """The oscillating part at full support: the midpoint of the cycle at ψ = 0 and ψ = π."""
+        return 0.5 * (self.at(0.0) + self.at(math.pi))
+
+    def lock(self, mu: np.ndarray, psi: float, scale: float, feedback: float = 1.0,
+             centre: str = "mean") -> np.ndarray:
         """``mu`` with its gait component moved to phase ``psi`` at ``scale`` times the natural size.
 
+        The cycle scales about ``centre`` (``mean`` or ``support``, see the module docstring);
         ``feedback`` weighs what is left of μ once its gait component is removed (1: all of it,
         0: none, the latent is the cycle's centre plus the drive's component).
         """
+        if centre not in CENTRES:
+            raise OscError(f"gait lock centre must be one of {', '.join(CENTRES)}, got {centre!r}")
         psi_enc, rho = self.encoded_phase(mu)
         rest = np.asarray(mu, dtype=np.float64) - self.mean - self.at(psi_enc, rho)
-        return self.mean + feedback * rest + self.at(psi, scale)
+        if centre == "mean":
+            return self.mean + feedback * rest + self.at(psi, scale)
+        c = self.support()
+        return self.mean + c + feedback * rest + scale * (self.at(psi) - c)
 
     def to_dict(self) -> dict[str, object]:
         """Plain data (for ``run.json``)."""

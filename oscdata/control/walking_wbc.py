@@ -13,7 +13,12 @@ the performance predictor's call (or the decoded normal force's, for models with
 planned base velocity is by default the one the decoded stance feet imply (planted feet sweep
 backwards in the base frame as the base moves forwards), which stays consistent with the plan
 when the drive stops the stepping: the decoded base velocity follows the commanded twist the
-decoder is conditioned on even when the decoded feet stand still.
+decoder is conditioned on even when the decoded feet stand still. Planted feet carry the base
+only as far as the legs step, so the planned horizontal velocity and yaw rate are scaled by the
+stepping: the fraction of the last ``stepping_ticks`` ticks the feet were off the ground (mean
+over the legs, measured contacts), relative to ``stepping_full``. A robot whose feet all stay
+down holds its base over them whatever velocity the plan carries (the plan's horizon always
+predicts the next lift-off, re-planned away every tick when the drive has stopped).
 
 :class:`JointPD` tracks the decoded joint angles on every leg with PD and adds the decoded joint
 torques as feed-forward.
@@ -22,6 +27,7 @@ torques as feed-forward.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,6 +123,11 @@ class TrackingConfig:
     wrench_weights: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 100.0, 100.0, 10.0)
     #: weight pulling the stance forces towards the decoded contact forces
     force_prior: float = 1e-3
+    #: measured swing fraction (mean over legs) at and above which the planned base velocity is tracked
+    #: in full; below it the velocity target scales with it (0: no scaling) ...
+    stepping_full: float = 0.25
+    #: ... over this many past ticks
+    stepping_ticks: int = 200
 
     def __post_init__(self) -> None:
         if self.mode not in ("wbc", "joint"):
@@ -125,7 +136,8 @@ class TrackingConfig:
             raise OscError(f"velocity source must be decoded or feet, got {self.velocity_source!r}")
         for name in ("swing_kp", "swing_kd", "stance_kp", "stance_kd", "feedforward", "swing_feedforward",
                      "lead_ticks", "velocity_lead_ticks", "kv_xy", "kp_z", "kd_z", "kp_roll_pitch",
-                     "kd_roll_pitch", "kd_yaw", "friction", "fz_min", "force_prior", "velocity_span"):
+                     "kd_roll_pitch", "kd_yaw", "friction", "fz_min", "force_prior", "velocity_span", "stepping_full",
+                     "stepping_ticks"):
             if getattr(self, name) < 0:
                 raise OscError(f"tracking setting {name} must be >= 0, got {getattr(self, name)}")
         if not 0.0 < self.contact_threshold < 1.0:
@@ -181,6 +193,25 @@ class PlanWBC:
         self._weights = np.array(config.wrench_weights)
         self._templates: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.last_forces = np.zeros((4, 3))
+        self._swing: deque[int] = deque()
+        self._swing_sum = 0
+        #: the base targets of the last command (planned velocity, height, yaw rate, stepping factor)
+        self.last_targets: dict[str, object] = {}
+
+    def _stepping(self, contact: tuple[bool, ...] | list[bool]) -> float:
+        """How much of the planned base travel the feet carry: the measured swing fraction over the last
+        ``stepping_ticks`` ticks relative to ``stepping_full``, at most 1 (1 until the window is full)."""
+        n, full = self.cfg.stepping_ticks, self.cfg.stepping_full
+        if full <= 0 or n <= 0:
+            return 1.0
+        swing = 4 - sum(bool(c) for c in contact)
+        self._swing.append(swing)
+        self._swing_sum += swing
+        if len(self._swing) > n:
+            self._swing_sum -= self._swing.popleft()
+        if len(self._swing) < n:
+            return 1.0
+        return min(1.0, self._swing_sum / (4 * n) / full)
 
     def _matrices(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         cached = self._templates.get(n)
@@ -234,6 +265,9 @@ class PlanWBC:
             r_plan = rot
         v_plan = r_plan @ v_plan_b
         wz_plan = float((r_plan @ w_plan_b)[2])
+        step = self._stepping(s.contact)
+        v_plan[:2] *= step
+        wz_plan *= step
         lin_w, ang_w = np.array(s.lin_w), np.array(s.ang_w)
         roll, pitch, yaw = s.rpy()
         cy, sy = math.cos(yaw), math.sin(yaw)
@@ -266,6 +300,7 @@ class PlanWBC:
                      if "contact_force" in rd.cols else np.zeros((len(legs), 3)))
             forces[legs] = self.forces(arms, wrench, fz_max, prior)
         self.last_forces = forces
+        self.last_targets = {"v_plan": v_plan, "z_plan": z_plan, "wz_plan": wz_plan, "stepping": step}
         q_plan = rd.at(plan, "joint_pos", 1.0 + cfg.lead_ticks)
         dq_plan = rd.rate(plan, "joint_pos", 1.0 + cfg.lead_ticks, dt)
         tau_plan = rd.at(plan, "joint_torque", 1.0) if "joint_torque" in rd.cols else np.zeros(12)
@@ -275,7 +310,8 @@ class PlanWBC:
                 f_b = rot.T @ forces[leg]
                 jac = np.array(s.jac[leg]).reshape(3, 3)
                 tau_ff[k:k + 3] = (-(jac.T @ f_b)).tolist()
-                dq_des[k:k + 3] = dq_plan[k:k + 3].tolist()
+                # stance-leg joint rates come from the base's travel over the foot
+                dq_des[k:k + 3] = (step * dq_plan[k:k + 3]).tolist()
                 kd[k:k + 3] = [cfg.stance_kd] * 3
             else:
                 q_des[k:k + 3] = q_plan[k:k + 3].tolist()
