@@ -43,7 +43,7 @@ def hold(q: tuple[float, ...] | list[float] = STAND_JOINTS, kp: float = 80.0, kd
     return JointCommand(list(q), [0.0] * 12, [kp] * 12, [kd] * 12, [0.0] * 12)
 
 
-def trot(sim: QuadrupedSim, ticks: int, cmd: tuple[float, float, float]) -> list:
+def trot(sim: QuadrupedSim, ticks: int, cmd: tuple[float, float, float], swing_height: float | None = None) -> list:
     """Trot under a constant command; the sensed states, one per tick."""
     expert = TrotExpert(rate_hz=sim.config.rate_hz)
     state = sim.sense()
@@ -51,7 +51,7 @@ def trot(sim: QuadrupedSim, ticks: int, cmd: tuple[float, float, float]) -> list
     states = []
     for _ in range(ticks):
         assert sim.fall_reason(state) is None
-        sim.step(expert.act(state, cmd))
+        sim.step(expert.act(state, cmd, swing_height))
         state = sim.sense()
         states.append(state)
     return states
@@ -285,6 +285,18 @@ def test_fall_ends_the_episode_early() -> None:
     assert trot_quality([ep])["falls"] == 1
 
 
+def test_expert_steps_as_high_as_asked() -> None:
+    apex = []
+    for height in (0.05, 0.11):
+        with QuadrupedSim() as sim:
+            states = trot(sim, 1200, (0.0, 0.0, 0.0), swing_height=height)[400:]
+        # world height of each toe centre: base height plus the third row of R times the foot position
+        toe = np.array([[s.pos[2] + np.dot(s.rot[6:9], s.feet[3 * f:3 * f + 3]) for f in range(4)] for s in states])
+        assert toe.min() < 0.05  # the feet come back down to the ground
+        apex.append(float(toe.max(axis=0).mean()))
+    assert apex[1] - apex[0] > 0.04  # the 6 cm higher step shows up in the toe apex
+
+
 # commands --------------------------------------------------------------------------------------
 
 
@@ -309,7 +321,17 @@ def test_command_schedule_ranges_holds_and_smoothing() -> None:
         np.testing.assert_array_equal(twist[s + 200 : s + 800], np.tile(target, (600, 1)))
     again = command_schedule(400 * 600, rate, 5, cfg)
     np.testing.assert_array_equal(again.twist, twist)
+    np.testing.assert_array_equal(again.swing_height, sched.swing_height)
     assert not np.array_equal(command_schedule(400 * 600, rate, 6, cfg).twist, twist)
+    # swing heights: drawn per segment inside the range, the first segment at its midpoint, blended
+    lift, (lo, hi) = sched.swing_height, cfg.swing_height_range
+    assert lift.shape == (240000,) and lift.min() >= lo - 1e-12 and lift.max() <= hi + 1e-12
+    assert np.all(lift[:rate] == 0.5 * (lo + hi))
+    heights = np.array(sched.swing_heights[1:])
+    assert heights.std() > 0.25 * (hi - lo) / np.sqrt(12)
+    for s, h in zip(sched.segment_starts[1:-1], sched.swing_heights[1:-1], strict=True):
+        assert np.all(lift[s + 200 : s + 800] == h)
+    assert np.abs(np.diff(lift)).max() <= 1.5 * (hi - lo) / 200 + 1e-9
 
 
 def test_command_config_rejects_bad_ranges() -> None:
@@ -319,6 +341,8 @@ def test_command_config_rejects_bad_ranges() -> None:
         CommandConfig(stand_prob=1.5)
     with pytest.raises(OscError):
         CommandConfig(ramp_s=3.0)
+    with pytest.raises(OscError, match="swing_height_range"):
+        CommandConfig(swing_height_range=(0.0, 0.1))
 
 
 # quality metrics -------------------------------------------------------------------------------

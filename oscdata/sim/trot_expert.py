@@ -200,9 +200,11 @@ class TrotExpert:
 
     # control ---------------------------------------------------------------------------------
 
-    def act(self, s: TickState, cmd: tuple[float, float, float] | list[float] | np.ndarray) -> JointCommand:
+    def act(self, s: TickState, cmd: tuple[float, float, float] | list[float] | np.ndarray,
+            swing_height: float | None = None) -> JointCommand:
         """The servo command for this tick from the sensed state ``s`` and the commanded twist
-        ``cmd`` = (v_x, v_y, w_z) in the heading frame.
+        ``cmd`` = (v_x, v_y, w_z) in the heading frame; ``swing_height`` (m) overrides the
+        configured swing apex height.
 
         :attr:`phase` read before ``act`` is this tick's gait phase; ``act`` advances the clock.
         """
@@ -318,6 +320,7 @@ class TrotExpert:
         wbx, wby, wbz = s.ang_b
         vbx, vby, vbz = s.lin_b
         swing_dur = cfg.period_s * (1.0 - duty)
+        lift = cfg.swing_height if swing_height is None else float(swing_height)
         half_stance = 0.5 * cfg.period_s * duty
         lim = cfg.placement_limit
         for i in range(4):
@@ -356,7 +359,7 @@ class TrotExpert:
             gy = sy_ + (tgy - sy_) * hs
             gvx = (tgx - sx) * dhs * rate
             gvy = (tgy - sy_) * dhs * rate
-            apex = TOE_RADIUS + cfg.swing_height
+            apex = TOE_RADIUS + lift
             if ph < 0.5:
                 zs, dzs = _smoothstep(2.0 * ph)
                 gz = sz + (apex - sz) * zs

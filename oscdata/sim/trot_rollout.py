@@ -177,6 +177,7 @@ def simulate_trot_episode(
         # one row per tick; columns follow _COLUMNS
         rows = np.empty((n, _WIDTH))
         twist = schedule.twist.tolist()
+        lift = schedule.swing_height.tolist()
         clipped_ticks = 0
         fall_tick: int | None = None
         fall_reason: str | None = None
@@ -191,7 +192,7 @@ def simulate_trot_episode(
                 sim.push(push, cfg.pushes.duration_s)
             phase = expert.phase
             cmd = twist[k]
-            servo = expert.act(state, cmd)
+            servo = expert.act(state, cmd, lift[k])
             push_now = sim.push_force
             tau, clipped = sim.step(servo)
             clipped_ticks += clipped
