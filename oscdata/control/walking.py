@@ -194,9 +194,11 @@ class WalkingConfig:
     #: natural periods of the warm-up the gait component is fitted on
     lock_cycles: float = 3.0
     #: below this relative amplitude the encoder's non-gait feedback fades out with the drive, so a
-    #: drive at zero holds the gait's centre latent (the robot stands) instead of latents of a robot
-    #: standing still, which the training data of a trotting expert never showed
-    lock_fade: float = 0.25
+    #: drive at zero holds the gait's full-support latent (the robot stands) instead of latents of a
+    #: robot standing still, which the training data of a trotting expert never showed; with the
+    #: default the feedback scales with the drive's amplitude below the natural one (a shrinking
+    #: cycle is not swamped by the deviations of a gait it no longer drives)
+    lock_fade: float = 1.0
     #: what the locked cycle scales about: ``support`` (its full-support latent) or ``mean``
     lock_centre: str = "support"
     warmup_s: float = 2.0
