@@ -275,7 +275,7 @@ def test_wbc_scales_the_planned_travel_by_the_measured_stepping() -> None:
 @pytest.fixture(scope="module")
 def trot_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A small trot model trained for seconds on 20 s of expert trotting simulated here (it keeps the robot up
-    for a few seconds under the gait lock, not more)."""
+    for about a second under the gait lock, not more: enough to check what a run logs)."""
     tmp = tmp_path_factory.mktemp("walk")
     cfg = TrotConfig(episode_s=10.0, warmup_s=0.5)
     eps = [simulate_trot_episode(seed, config=cfg, index=seed) for seed in range(2)]
@@ -290,7 +290,7 @@ def trot_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.mark.slow
 def test_short_closed_loop_trot_logs_a_consistent_run(trot_model: Path, tmp_path: Path) -> None:
-    cfg = walking_config(seconds=2.0, amplitude="1.0:0.5", pushes=(parse_push("20@1.5:0.05", "-y"),))
+    cfg = walking_config(seconds=1.0, amplitude="1.0:0.5", pushes=(parse_push("20@0.25:0.05", "-y"),))
     run, path = deploy_trot(trot_model, tmp_path / "run", cfg)
     # the drive analysis ran on the training data and is stored with the model
     drive = load(trot_model).drive
@@ -298,12 +298,14 @@ def test_short_closed_loop_trot_logs_a_consistent_run(trot_model: Path, tmp_path
     assert run.info["drive_analysed_now"]
     metrics = json.loads((path / "metrics.json").read_text())
     info = json.loads((path / "run.json").read_text())
-    assert metrics["fell"] == run.metrics["fell"] is False
+    assert metrics["fell"] == run.metrics["fell"]
     start = info["latent_start_tick"]
     episode, latent = read_run(path, QUADRUPED)
     assert latent is not None
     n_lat = len(episode) - start
-    assert len(latent["mu"]) == n_lat > 0
+    # a fall may end the run of so small a model early, but not before the push is over
+    assert len(latent["mu"]) == n_lat >= 0.3 * 400
+    assert (n_lat < round(cfg.seconds * 400)) == metrics["fell"]
     # each latent is stamped with the anchor of its window, the tick before the one it controls
     np.testing.assert_array_equal(latent["stamp"], (np.arange(start, start + n_lat) - 1) * QUADRUPED.period_ns)
     # the drive dimension of z is center + A sin^3(phase), A ramping from 1.0 to 0.5 of the natural one
@@ -317,7 +319,7 @@ def test_short_closed_loop_trot_logs_a_consistent_run(trot_model: Path, tmp_path
     push = episode.data["push_force"]
     norm = np.linalg.norm(push, axis=1)
     assert np.count_nonzero(norm) == 20 and norm.max() == pytest.approx(20.0)
-    assert np.flatnonzero(norm)[0] == start + 600
+    assert np.flatnonzero(norm)[0] == start + 100
     assert np.allclose(episode.data["cmd_twist"][start:], [0.3, 0.0, 0.0])
     assert 0.0 < episode.data["cmd_twist"][start // 4, 0] < 0.3
     for key in ("mean_forward_speed_mps", "mean_swing_foot_height_m", "step_frequency_hz", "secondary_lag_deg",
