@@ -53,7 +53,7 @@ def demo(
             raise typer.Exit(1)
     console.rule("4/6  train small β-VAEs")
     with console.status("training the trot model"):
-        trot = train_dataset(trot_dir, preset("trot").with_overrides(epochs=4, samples_per_epoch=20_000), seed,
+        trot = train_dataset(trot_dir, preset("trot").with_overrides(epochs=16, samples_per_epoch=20_000), seed,
                              root=models, fresh=True)
     with console.status("training the reach model"):
         reach = train_dataset(reach_dir, preset("reach").with_overrides(epochs=40), seed, root=models, fresh=True)
