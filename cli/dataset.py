@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import typer
 from rich.table import Table
 
+from oscdata.control.runlog import is_run_dir, sub_runs, summarise_run
 from oscdata.errors import OscError
 from oscdata.io.convert import convert_dataset
 from oscdata.io.dataset import Dataset
@@ -25,8 +27,15 @@ def _fmt(v: object) -> str:
 
 @app.command()
 @handle_errors
-def info(path: Path = typer.Argument(..., help="dataset directory")) -> None:
-    """Show a dataset's robot, size, rates, topics, features, content hash and quality metrics."""
+def info(path: Path = typer.Argument(..., help="dataset directory, or a deployment's run directory")) -> None:
+    """Show a dataset's robot, size, rates, topics, features, content hash and quality metrics
+    (for a run directory: its controller, model, topics and metrics)."""
+    if is_run_dir(path):
+        _run_info(path)
+        return
+    if sub_runs(path):
+        _run_set_info(path)
+        return
     ds = Dataset(path)
     m = ds.manifest
     t = Table(title=f"{m['name']} v{m['version']}", show_header=False, title_justify="left")
@@ -52,6 +61,47 @@ def info(path: Path = typer.Argument(..., help="dataset directory")) -> None:
                   + (f"  [dim]{roles}[/]" if roles else ""))
     for k, v in sorted(m["quality"].items()):
         t.add_row("quality", f"{k} = {_fmt(v)}")
+    console.print(t)
+
+
+def _scalars(metrics: dict[str, object]) -> list[tuple[str, object]]:
+    return [(k, v) for k, v in sorted(metrics.items()) if not isinstance(v, (dict, list))]
+
+
+def _run_set_info(path: Path) -> None:
+    runs = sub_runs(path)
+    t = Table(title=f"runs {path} ({len(runs)})", show_header=False, title_justify="left")
+    t.add_column(style="bold")
+    t.add_column()
+    metrics = path / "metrics.json"
+    if metrics.is_file():
+        for k, v in _scalars(json.loads(metrics.read_text())):
+            t.add_row("metric", f"{k} = {_fmt(v)}")
+    for run in runs:
+        r = summarise_run(run)
+        keys = ("fell", "success", "final_error_m", "mean_forward_speed_mps")
+        shown = ", ".join(f"{k}={_fmt(r.metrics[k])}" for k in keys if k in r.metrics)
+        t.add_row("run", f"{run.name}: {r.duration_s:.2f} s, {len(r.topics)} topics  {shown}")
+    console.print(t)
+
+
+def _run_info(path: Path) -> None:
+    r = summarise_run(path)
+    i = r.info
+    t = Table(title=f"run {path}", show_header=False, title_justify="left")
+    t.add_column(style="bold")
+    t.add_column()
+    model_id, model_path = r.model
+    t.add_row("controller", r.controller)
+    t.add_row("model", f"{model_id}  [dim]{model_path}[/]")
+    t.add_row("log span", f"{r.duration_s:,.2f} s")
+    for key in ("ticks", "latent_start_tick", "real_time_factor", "wall_s"):
+        if i.get(key) is not None:
+            t.add_row(key.replace("_", " "), _fmt(i[key]))
+    for topic, msgtype, count in r.topics:
+        t.add_row("topic", f"{topic}  [dim]{msgtype}[/]  {count:,} messages")
+    for k, v in _scalars(r.metrics):
+        t.add_row("metric", f"{k} = {_fmt(v)}")
     console.print(t)
 
 

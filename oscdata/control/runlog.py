@@ -74,6 +74,64 @@ def read_run(path: str | Path, layout: Layout) -> tuple[Episode, dict[str, np.nd
     return episode, (dict(cols[LATENT_TOPIC]) if LATENT_TOPIC in cols else None)
 
 
+def is_run_dir(path: str | Path) -> bool:
+    """Whether ``path`` is a run directory (``run.mcap`` and ``run.json``)."""
+    path = Path(path)
+    return (path / RUN_MCAP).is_file() and (path / RUN_INFO).is_file()
+
+
+@dataclass
+class RunSummary:
+    """What a run directory holds: its ``run.json``, ``metrics.json`` and the topics of ``run.mcap``
+    as ``(topic, message type, message count)``, with the log's time span in seconds."""
+
+    path: Path
+    info: dict[str, Any]
+    metrics: dict[str, Any]
+    topics: list[tuple[str, str, int]]
+    duration_s: float
+
+    @property
+    def controller(self) -> str:
+        """What drove the robot: the walking run's controller name, or the reach run's kind and servo."""
+        c = self.info.get("controller")
+        if isinstance(c, dict):
+            return f"latent {self.info.get('kind', 'run')}: {c.get('type', 'servo')} at {c.get('rate_hz', '?')} Hz"
+        return str(c) if c is not None else "?"
+
+    @property
+    def model(self) -> tuple[str, str]:
+        """(model id, model path) of the deployed model."""
+        m = self.info.get("model")
+        if isinstance(m, dict):
+            return str(m.get("id", "?")), str(m.get("path", ""))
+        return str(self.info.get("model_id", "?")), str(self.info.get("model_path", ""))
+
+
+def sub_runs(path: str | Path) -> list[Path]:
+    """The run directories directly inside ``path`` (a multi-goal deployment writes one per goal)."""
+    path = Path(path)
+    return sorted(c for c in path.iterdir() if c.is_dir() and is_run_dir(c)) if path.is_dir() else []
+
+
+def summarise_run(path: str | Path) -> RunSummary:
+    """The :class:`RunSummary` of a run directory (one clear error if it is not one)."""
+    path = Path(path)
+    if not is_run_dir(path):
+        raise OscError(f"{path}: not a run directory (needs {RUN_MCAP} and {RUN_INFO})")
+    try:
+        info = json.loads((path / RUN_INFO).read_text())
+        metrics = json.loads((path / METRICS).read_text()) if (path / METRICS).is_file() else {}
+    except json.JSONDecodeError as exc:
+        raise OscError(f"{path}: unreadable run metadata: {exc}") from None
+    with McapFile(path / RUN_MCAP) as f:
+        stats = f.statistics
+        counts = dict(stats.channel_message_counts) if stats is not None else {}
+        topics = sorted((c.topic, f.msgtype(c), int(counts.get(cid, 0))) for cid, c in f.channels.items())
+        span = (stats.message_end_time - stats.message_start_time) / 1e9 if stats and stats.message_count else 0.0
+    return RunSummary(path, info, metrics, topics, span)
+
+
 def _has_topic(path: Path, topic: str) -> bool:
     with McapFile(path) as f:
         return f.channel_for(topic) is not None
