@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 import typer
+from rich import box
 from rich.table import Table
 
 from oscdata.model.registry import diff_models, list_models, publish, resolve
@@ -16,6 +17,10 @@ from .common import console, handle_errors
 app = typer.Typer(help="List, inspect, compare and publish trained models.", no_args_is_help=True)
 
 ROOT_OPTION = typer.Option(Path("models"), "--root", help="model registry root")
+
+
+def _short(v: float | None) -> str:
+    return "—" if v is None else f"{v:.3g}"
 
 
 def _fmt(v: Any) -> str:
@@ -34,17 +39,20 @@ def list_(root: Path = ROOT_OPTION) -> None:
     if not entries:
         console.print(f"no models under {root}", highlight=False)
         return
-    t = Table(title=f"models in {root}", title_justify="left")
-    t.add_column("name")
+    t = Table(title=f"models in {root}", title_justify="left", box=box.SIMPLE_HEAD, pad_edge=False,
+              collapse_padding=True)
+    t.add_column("name", no_wrap=True)
     t.add_column("id", no_wrap=True, min_width=12)
-    for c in ("preset", "dataset", "seed", "latent", "epochs", "joint nMSE", "contact acc", "goal err m",
-              "finished"):
-        t.add_column(c)
+    t.add_column("dataset", no_wrap=True, overflow="ellipsis")
+    for c in ("seed", "z", "epochs", "nMSE", "contact", "goal cm"):
+        t.add_column(c, no_wrap=True, justify="right")
     for e in entries:
         m, tr, rc = e.training["final_metrics"], e.training, e.config["recipe"]
-        t.add_row(e.name, e.model_id, rc["preset"], tr["dataset"]["name"], str(tr["seed"]),
-                  str(rc["model"]["latent_dim"]), str(tr["epochs_run"]), _fmt(m.get("joint_angle_nmse")),
-                  _fmt(m.get("contact_accuracy")), _fmt(m.get("goal_error_median_m")), tr.get("finished", "")[:10])
+        name = e.name if rc["preset"] == e.name else f"{e.name} ({rc['preset']})"
+        goal = m.get("goal_error_median_m")
+        t.add_row(name, e.model_id, tr["dataset"]["name"], str(tr["seed"]), str(rc["model"]["latent_dim"]),
+                  str(tr["epochs_run"]), _short(m.get("joint_angle_nmse")), _short(m.get("contact_accuracy")),
+                  _short(None if goal is None else 100 * goal))
     console.print(t)
 
 
