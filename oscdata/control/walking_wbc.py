@@ -102,8 +102,9 @@ class TrackingConfig:
     #: scale of the decoded joint torques added as feed-forward (``joint`` mode, and swing legs in ``wbc``)
     feedforward: float = 1.0
     swing_feedforward: float = 0.0
-    #: joint angle targets are read this many ticks after the current tick
-    lead_ticks: float = 1.0
+    #: joint angle targets are read this many ticks after the current tick (8 ticks, 20 ms at 400 Hz,
+    #: offsets the lag of the joint servo, so the robot's gait phase keeps up with the drive's)
+    lead_ticks: float = 8.0
     contact_threshold: float = 0.5
     #: the base velocity target is the decoded velocity this many ticks after the current tick
     velocity_lead_ticks: float = 8.0
