@@ -9,10 +9,10 @@ Every 400 Hz tick k of a deployment:
    :class:`~oscdata.drive.WalkingDrive` state machine (Eq. 6–8), A, T and ε scheduled over the
    run. With the ``lock`` injection (the default) the gait component of every other dimension is
    first moved to the drive's phase (:mod:`~oscdata.control.walking_lock`): in a latent space
-   where the gait oscillation is spread over all dimensions, the drive dimension alone has
-   little authority over the gait. The cycle scales with the drive's amplitude about its
-   full-support latent, so a drive ramped to zero holds all four feet down and the robot halts
-   (Fig. 8d of the paper). ``dim`` overwrites the drive dimension only;
+   where the gait oscillation is spread over all dimensions, the drive dimension alone only
+   partly sets the gait (the others keep the robot's own phase and size). The cycle scales with
+   the drive's amplitude about its full-support latent, so a drive ramped to zero holds all four
+   feet down and the robot halts (Fig. 8d of the paper). ``dim`` overwrites the drive dimension only;
 3. the latent and the commanded twist are decoded into X̂^+ (the states at k−1, k+3, …) and the
    performance predictor's contact probabilities;
 4. a tracker (:mod:`~oscdata.control.walking_wbc`) follows the plan at the current tick,

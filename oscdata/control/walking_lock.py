@@ -1,8 +1,8 @@
 """The gait-locked component of a latent space, for locking the whole latent cycle to the walking drive.
 
 In a latent space where the gait oscillation is spread over many dimensions (an entangled one,
-small β), overwriting one dimension leaves the others to follow the robot's own phase, and the
-drive has little authority over the gait. :class:`GaitComponent` describes the oscillation as a
+small β), overwriting one dimension leaves the others to follow the robot's own phase and size,
+and the drive only partly sets the gait. :class:`GaitComponent` describes the oscillation as a
 function of the drive phase ψ: ``z(ψ) ≈ mean + Σ_h a_h sin(hψ) + b_h cos(hψ)``, fitted to encoded
 latents of a gait whose phase is known (ψ is the phase of the drive dimension's fundamental, the
 phase of Eq. 6's sin³). Locking replaces the component at the encoded phase with the component at
