@@ -38,9 +38,7 @@ dimensions [0, 1] with their values, the Eq. 9 phase φ_k, stance counter 0.
 
 from __future__ import annotations
 
-import json
 import math
-import os
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -52,6 +50,7 @@ import torch
 from .. import __version__
 from ..drive.reaching import reaching_drive
 from ..errors import OscError
+from ..io.atomic import write_json_atomic
 from ..layout.arm import ARM
 from ..layout.episode import Episode
 from ..model import LoadedModel
@@ -444,7 +443,5 @@ def deploy_reach(loaded: LoadedModel, tasks: Sequence[ReachTask] | None = None, 
     summary = summarize(per_goal) | extra
     if out_dir is not None and not single:
         out_dir.mkdir(parents=True, exist_ok=True)
-        tmp = out_dir / f".{METRICS}.tmp"
-        tmp.write_text(json.dumps(summary, indent=2, sort_keys=True, allow_nan=False) + "\n")
-        os.replace(tmp, out_dir / METRICS)
+        write_json_atomic(out_dir / METRICS, summary)
     return summary

@@ -8,7 +8,6 @@ tensor file, so a process killed at any point leaves a complete checkpoint behin
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,7 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from ..errors import FormatError
+from ..io.atomic import atomic_file, write_json_atomic
 
 STATE = "state.json"
 FORMAT = "oscdata-checkpoint-v1"
@@ -35,13 +35,6 @@ class Checkpoint:
         return {k[len(p):]: v for k, v in self.tensors.items() if k.startswith(p)}
 
 
-def write_json_atomic(path: Path, obj: Any) -> None:
-    """Write ``obj`` as indented JSON to ``path`` through a temporary file and a rename."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True, allow_nan=False) + "\n")
-    os.replace(tmp, path)
-
-
 def save_tensors_atomic(path: Path, tensors: dict[str, torch.Tensor], metadata: dict[str, Any] | None = None) -> None:
     """Write a safetensors file through a temporary file and a rename.
 
@@ -49,10 +42,9 @@ def save_tensors_atomic(path: Path, tensors: dict[str, torch.Tensor], metadata: 
     writes several metadata keys in hash-map order, which would make identical weights differ
     byte for byte.
     """
-    tmp = path.with_name(f".{path.name}.tmp")
     meta = {"oscdata": json.dumps(metadata, sort_keys=True, separators=(",", ":"))} if metadata else None
-    save_file({k: v.detach().contiguous() for k, v in tensors.items()}, str(tmp), metadata=meta)
-    os.replace(tmp, path)
+    with atomic_file(path) as tmp:
+        save_file({k: v.detach().contiguous() for k, v in tensors.items()}, str(tmp), metadata=meta)
 
 
 def optimizer_tensors(optimizer: torch.optim.Optimizer) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:

@@ -9,7 +9,6 @@ are the Hugging Face model-repo layout, so publishing copies or uploads them unc
 from __future__ import annotations
 
 import json
-import os
 import shutil
 from dataclasses import dataclass
 from functools import cache, cached_property
@@ -21,7 +20,7 @@ import jsonschema
 from huggingface_hub import CommitOperationAdd, EvalResult, HfApi, ModelCard, ModelCardData
 
 from ..errors import FormatError, OscError
-from .checkpoint import write_json_atomic
+from ..io.atomic import atomic_dir, write_json_atomic, write_text_atomic
 from .config import ID_LENGTH
 from .train import CARD, CONFIG, METRICS, TRAINING, WEIGHTS
 
@@ -225,9 +224,7 @@ def set_drive(path_or_id: str | Path, drive: dict[str, Any] | None, root: str | 
     config = dict(entry.config, drive=drive)
     card = render_model_card(config, entry.training)
     write_json_atomic(entry.path / CONFIG, config)
-    tmp = entry.path / f".{CARD}.tmp"
-    tmp.write_text(card)
-    os.replace(tmp, entry.path / CARD)
+    write_text_atomic(entry.path / CARD, card)
     return ModelEntry(entry.path)
 
 
@@ -298,15 +295,9 @@ def publish(entry: ModelEntry, repo_id: str, *, to: str | Path | None = None, dr
         dest = Path(to)
         if dest.exists() and any(dest.iterdir()):
             raise OscError(f"{dest} already exists and is not empty")
-        tmp = dest.parent / f".{dest.name}.partial"
-        if tmp.exists():
-            shutil.rmtree(tmp)
-        tmp.mkdir(parents=True)
-        for it in items:
-            shutil.copy2(it.local, tmp / it.path_in_repo)
-        if dest.exists():
-            dest.rmdir()
-        os.replace(tmp, dest)
+        with atomic_dir(dest) as tmp:
+            for it in items:
+                shutil.copy2(it.local, tmp / it.path_in_repo)
         return items, str(dest)
     api = HfApi(token=token)
     api.create_repo(repo_id, repo_type="model", private=private, exist_ok=True)

@@ -37,6 +37,7 @@ import torch
 
 from .. import __version__
 from ..errors import OscError
+from ..io.atomic import atomic_file, write_json_atomic, write_text_atomic
 from ..io.dataset import Dataset
 from ..windows import WindowSpec, WindowStore, build_store
 from .checkpoint import (
@@ -45,7 +46,6 @@ from .checkpoint import (
     restore_optimizer,
     save_checkpoint,
     save_tensors_atomic,
-    write_json_atomic,
 )
 from .config import CONFIG_FORMAT, Recipe, canonical_json, model_id
 from .evaluate import ForwardKinematics, evaluate, reach_goal_error
@@ -427,9 +427,7 @@ class Trainer:
         }
         write_json_atomic(d / TRAINING, training)
         write_metrics(d / METRICS, state.history)
-        tmp = d / f".{CARD}.tmp"
-        tmp.write_text(render_model_card(config, training))
-        os.replace(tmp, d / CARD)
+        write_text_atomic(d / CARD, render_model_card(config, training))
 
     def _publish_dir(self, emit: EventHook, *, resumed: bool) -> TrainResult:
         if self.final_dir.exists():
@@ -485,9 +483,8 @@ def write_metrics(path: Path, history: list[dict[str, Any]]) -> None:
     columns: dict[str, pa.Array] = {"epoch": pa.array([int(r["epoch"]) for r in history], pa.int32())}
     for c in METRIC_COLUMNS:
         columns[c] = pa.array([r.get(c) for r in history], pa.float64())
-    tmp = path.with_name(f".{path.name}.tmp")
-    pq.write_table(pa.table(columns), tmp)
-    os.replace(tmp, path)
+    with atomic_file(path) as tmp:
+        pq.write_table(pa.table(columns), tmp)
 
 
 def train_dataset(dataset: str | Path, recipe: Recipe, seed: int, *, root: str | Path = "models",
