@@ -168,11 +168,13 @@ class ReachPlanner:
         return self.loaded.model.latent_dim
 
     def state_vector(self, q: np.ndarray, ee: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """The model's input x for one arm state, in its feature order ``(Fin,)``."""
+        """The model's input x for arm states, in its feature order: ``(..., Fin)`` from ``(..., 7)``
+        joint angles, ``(..., 3)`` grip-site and ``(..., 3)`` goal positions."""
         values = {"joint_pos": q, "ee_pos": ee, "goal_pos": goal}
-        x = np.zeros(self._width, dtype=np.float32)
+        lead = np.shape(q)[:-1]
+        x = np.zeros((*lead, self._width), dtype=np.float32)
         for name, sl in self._input_slices.items():
-            x[sl] = np.asarray(values[name], dtype=np.float32)
+            x[..., sl] = np.asarray(values[name], dtype=np.float32)
         return x
 
     @torch.inference_mode()
@@ -303,9 +305,9 @@ def run_reach(env: JointReachEnv, planner: ReachPlanner, task: ReachTask) -> Rea
     dist = np.linalg.norm(buf["ee_pos"] - goal, axis=1)
     buf["success"][:, 0] = (dist < c.success_radius) & (speeds < env.config.success_speed)
     data = dict(buf, action=np.repeat(plan.action[None, :], n, axis=0))
-    measured = np.concatenate([buf["joint_pos"], buf["ee_pos"], buf["goal_pos"]], axis=1)[:horizon + 1]
-    states = np.stack([planner.state_vector(r[:7], r[7:10], r[10:13]) for r in measured])
-    mu, log_var = planner.encode(states)
+    steps = slice(0, horizon + 1)
+    mu, log_var = planner.encode(planner.state_vector(buf["joint_pos"][steps], buf["ee_pos"][steps],
+                                                      buf["goal_pos"][steps]))
     latent = LatentLog(mu=mu, log_var=log_var, z=plan.z, drive_dims=np.array(DRIVE_DIMS, dtype=np.int32),
                        drive_value=plan.z[:, list(DRIVE_DIMS)], phase=plan.phase,
                        stance_counter=np.zeros(horizon + 1, dtype=np.int32),
