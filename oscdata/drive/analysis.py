@@ -109,22 +109,22 @@ def analyse_drive(latents: Sequence[np.ndarray], sample_rate_hz: float, *, band_
                          power_at_gait=[float(v) for v in psd[peak]], sample_rate_hz=float(sample_rate_hz))
 
 
+def fundamental(x: np.ndarray, frequency_hz: float, sample_rate_hz: float) -> complex:
+    """Projection of ``x`` (mean removed) on e^{-iωt} at ``frequency_hz``: 2|·|/len(x) is the amplitude
+    of its component at that frequency, the angle its phase."""
+    x = np.asarray(x, dtype=np.float64)
+    t = np.arange(len(x)) / sample_rate_hz
+    return complex(np.dot(x - x.mean(), np.exp(-2j * np.pi * frequency_hz * t)))
+
+
 def _sin3_amplitude(series: list[np.ndarray], freq: float, rate: float, window: int) -> float:
     """4/3 of the mean fundamental amplitude at ``freq`` over consecutive windows of ``window`` samples."""
-    t = np.arange(window) / rate
-    basis = np.exp(-2j * np.pi * freq * t)
-    amps = []
-    for x in series:
-        for start in range(0, len(x) - window + 1, window):
-            w = x[start:start + window]
-            amps.append(2.0 * abs(np.dot(w - w.mean(), basis)) / window)
+    amps = [2.0 * abs(fundamental(x[start:start + window], freq, rate)) / window
+            for x in series for start in range(0, len(x) - window + 1, window)]
     return float(4.0 / 3.0 * np.mean(amps))
 
 
 def phase_lag_deg(x: np.ndarray, y: np.ndarray, frequency_hz: float, sample_rate_hz: float) -> float:
     """How many degrees ``y`` lags ``x`` at ``frequency_hz`` (projection on e^{-iωt}), in (-180, 180]."""
-    t = np.arange(len(x)) / sample_rate_hz
-    basis = np.exp(-2j * np.pi * frequency_hz * t)
-    px = np.sum((np.asarray(x) - np.mean(x)) * basis)
-    py = np.sum((np.asarray(y) - np.mean(y)) * basis)
+    px, py = fundamental(x, frequency_hz, sample_rate_hz), fundamental(y, frequency_hz, sample_rate_hz)
     return float(np.degrees(np.angle(px / py)))
