@@ -31,8 +31,8 @@ from ..io.topics import latent_topic
 from ..layout import Episode
 from ..model import LoadedModel, load
 from ..windows import WindowFeaturizer
+from .encoding import encode_rows
 from .runlog import read_run, run_mcap
-from .walking import encode_rows
 
 REPLAY_MCAP = "replay.mcap"
 LATENT_TABLE = "latent.parquet"
