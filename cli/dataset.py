@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import typer
 from rich.table import Table
 
-from oscdata.control.runlog import is_run_dir, sub_runs, summarise_run
+from oscdata.control.runlog import is_run_dir, sub_runs, summarise_run, summarise_runs
 from oscdata.errors import OscError
 from oscdata.io.convert import convert_dataset
 from oscdata.io.dataset import Dataset
@@ -69,19 +68,16 @@ def _scalars(metrics: dict[str, object]) -> list[tuple[str, object]]:
 
 
 def _run_set_info(path: Path) -> None:
-    runs = sub_runs(path)
+    summary, runs = summarise_runs(path)
     t = Table(title=f"runs {path} ({len(runs)})", show_header=False, title_justify="left")
     t.add_column(style="bold")
     t.add_column()
-    metrics = path / "metrics.json"
-    if metrics.is_file():
-        for k, v in _scalars(json.loads(metrics.read_text())):
-            t.add_row("metric", f"{k} = {_fmt(v)}")
-    for run in runs:
-        r = summarise_run(run)
-        keys = ("fell", "success", "final_error_m", "mean_forward_speed_mps")
+    for k, v in _scalars(summary):
+        t.add_row("metric", f"{k} = {_fmt(v)}")
+    keys = ("fell", "success", "final_error_m", "mean_forward_speed_mps")
+    for r in runs:
         shown = ", ".join(f"{k}={_fmt(r.metrics[k])}" for k in keys if k in r.metrics)
-        t.add_row("run", f"{run.name}: {r.duration_s:.2f} s, {len(r.topics)} topics  {shown}")
+        t.add_row("run", f"{r.path.name}: {r.duration_s:.2f} s, {len(r.topics)} topics  {shown}")
     console.print(t)
 
 

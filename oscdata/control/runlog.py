@@ -114,16 +114,31 @@ def sub_runs(path: str | Path) -> list[Path]:
     return sorted(c for c in path.iterdir() if c.is_dir() and is_run_dir(c)) if path.is_dir() else []
 
 
+def summarise_runs(path: str | Path) -> tuple[dict[str, Any], list[RunSummary]]:
+    """A multi-goal deployment directory: its summary ``metrics.json`` (empty without one) and the
+    :class:`RunSummary` of every run directory in it."""
+    path = Path(path)
+    runs = sub_runs(path)
+    if not runs:
+        raise OscError(f"{path}: holds no run directories")
+    summary = _read_json(path / METRICS, path) if (path / METRICS).is_file() else {}
+    return summary, [summarise_run(r) for r in runs]
+
+
+def _read_json(file: Path, where: Path) -> dict[str, Any]:
+    try:
+        return dict(json.loads(file.read_text()))
+    except json.JSONDecodeError as exc:
+        raise OscError(f"{where}: unreadable {file.name}: {exc}") from None
+
+
 def summarise_run(path: str | Path) -> RunSummary:
     """The :class:`RunSummary` of a run directory (one clear error if it is not one)."""
     path = Path(path)
     if not is_run_dir(path):
         raise OscError(f"{path}: not a run directory (needs {RUN_MCAP} and {RUN_INFO})")
-    try:
-        info = json.loads((path / RUN_INFO).read_text())
-        metrics = json.loads((path / METRICS).read_text()) if (path / METRICS).is_file() else {}
-    except json.JSONDecodeError as exc:
-        raise OscError(f"{path}: unreadable run metadata: {exc}") from None
+    info = _read_json(path / RUN_INFO, path)
+    metrics = _read_json(path / METRICS, path) if (path / METRICS).is_file() else {}
     with McapFile(path / RUN_MCAP) as f:
         stats = f.statistics
         counts = dict(stats.channel_message_counts) if stats is not None else {}
