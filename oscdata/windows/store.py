@@ -218,11 +218,11 @@ class _Plan:
         r, total = self.spec.stride, len(base)
         per_residue = -(-total // r)
         rows_total = r * per_residue
-        fx = np.zeros((rows_total, self.in_width), dtype=np.float32)
-        fy = fx if same else np.zeros((rows_total, self.tgt_width), dtype=np.float32)
-        fc = np.zeros((rows_total, contacts.shape[1]), dtype=bool)
-        pose = np.zeros((rows_total, 10), dtype=np.float32) if self.pose else None
-        frame = np.zeros((rows_total, 13), dtype=np.float32) if self.pose else None
+        fx = _zeroed((rows_total, self.in_width), np.float32)
+        fy = fx if same else _zeroed((rows_total, self.tgt_width), np.float32)
+        fc = _zeroed((rows_total, contacts.shape[1]), bool)
+        pose = _zeroed((rows_total, 10), np.float32) if self.pose else None
+        frame = _zeroed((rows_total, 13), np.float32) if self.pose else None
         chunk = 1 << 16
         for start in range(0, total, chunk):
             rows = np.asarray(base[start:start + chunk])
@@ -263,28 +263,42 @@ class _Plan:
         n = self.spec.history
         quotient, residue = np.divmod(anchors - self.spec.past_ticks, tables.stride)
         start = residue * tables.per_residue + quotient
-        x = tables.x[start]
-        y = tables.y[start + (n - 1)]
         act = np.take(tables.action, anchors, axis=0, mode="clip")
         contact = tables.contact[start + (n - 1)] if tables.contact is not None else \
             np.zeros((len(anchors), 0, tables.contact_width), dtype=bool)
         if tables.pose is None or tables.frame is None:
-            return x, y, act, contact
+            return tables.x[start], tables.y[start + (n - 1)], act, contact
         g = tables.pose[start]  # (B, N+M, 10): the history samples, then the targets after k
         # rows (p, c0, c1, 1) @ w = ((R0ᵀp − R0ᵀp0 − mean_p)/std_p, (R0ᵀc0, R0ᵀc1 − mean_r)/std_r), with
         # the input statistics in columns 0–8 and the target statistics in 9–17; w is linear in the
         # control frame's (R0, (R0ᵀp0)ᵀ, 1), so one small matrix product builds it for the whole batch
         frame = np.take(tables.frame, start, axis=0, mode="clip")
         w = np.matmul(frame, tables.pose_map).reshape(len(anchors), 10, 18)
-        for out, rows, cols, wc in ((x, g[:, :n], tables.x_pose, w[..., :9]),
-                                    (y, g[:, n - 1:], tables.y_pose, w[..., 9:])):
-            if cols.contiguous is not None:
-                np.matmul(rows, wc, out=out[..., cols.contiguous])
-            elif cols.parts:
-                res = np.matmul(rows, wc)
-                for dst, src in cols.parts:
-                    out[..., dst] = res[..., src]
+        # each output gets its pose columns right after its rows are copied, while they are in cache
+        x = tables.x[start]
+        _pose_into(x, g[:, :n], w[..., :9], tables.x_pose)
+        y = tables.y[start + (n - 1)]
+        _pose_into(y, g[:, n - 1:], w[..., 9:], tables.y_pose)
         return x, y, act, contact
+
+
+def _pose_into(out: np.ndarray, rows: np.ndarray, w: np.ndarray, cols: _PoseColumns) -> None:
+    """Write ``rows @ w`` (the normalised control-frame pose) into the pose columns of ``out``."""
+    if cols.contiguous is not None:
+        np.matmul(rows, w, out=out[..., cols.contiguous])
+    elif cols.parts:
+        res = np.matmul(rows, w)
+        for dst, src in cols.parts:
+            out[..., dst] = res[..., src]
+
+
+def _zeroed(shape: tuple[int, int], dtype: type) -> np.ndarray:
+    """A zero-filled table. ``np.empty`` + fill, not ``np.zeros``: numpy advises transparent huge
+    pages for large ``empty`` buffers but not for ``zeros`` (calloc), and with 4 KiB pages the random
+    window reads of :meth:`_Plan.gather` spend about 15 % of their time on TLB misses."""
+    table = np.empty(shape, dtype=dtype)
+    table.fill(0)
+    return table
 
 
 def _windows(table: np.ndarray, length: int) -> np.ndarray:
