@@ -163,6 +163,9 @@ def test_load_without_pickle_gives_an_eval_model_with_its_stats(registry: Path, 
     np.testing.assert_array_equal(m.stats.x_std, store.x_std)
     metrics = evaluate(m.model, store)
     assert metrics["joint_angle_nmse"] == pytest.approx(e.training["final_metrics"]["joint_angle_nmse"], rel=1e-6)
+    # the recorded validation terms (the best epoch's) belong to the saved weights
+    assert metrics["recon_mse"] == pytest.approx(e.training["final_metrics"]["val_recon"], rel=1e-5)
+    assert metrics["kl"] == pytest.approx(e.training["final_metrics"]["val_kl"], rel=1e-5)
     assert load(e.path).model_id == e.model_id
     # the batch-1 planning step equals normalise → encode → overwrite → decode → denormalise by hand
     raw = store.gather(store.split("val")[:1], normalise=False)

@@ -385,14 +385,17 @@ class Trainer:
         assert best is not None
         model.load_state_dict(best)
         emit("evaluate", {})
-        metrics = self._final_metrics(model)
+        metrics = self._final_metrics(model, state)
         state.wall_s = wall_before + time.perf_counter() - session_start
         self._write_model(model, state, metrics)
         shutil.rmtree(self.work_dir / CHECKPOINT_DIR)
         return self._publish_dir(emit, resumed=resumed)
 
-    def _final_metrics(self, model: BetaVAE) -> dict[str, float]:
-        metrics = {f"val_{k}": v for k, v in self._validate(model, self.store.split("val")).items()}
+    def _final_metrics(self, model: BetaVAE, state: _State) -> dict[str, float]:
+        # the best epoch's validation terms were measured on exactly these weights: reuse them
+        assert state.best_epoch is not None
+        best_row = state.history[state.best_epoch - 1]
+        metrics = {k: float(v) for k, v in best_row.items() if k.startswith("val_") and v is not None}
         held_out = evaluate(model, self.store)  # its recon_mse and kl repeat val_recon and val_kl
         metrics["val_windows"] = held_out.pop("windows")
         metrics |= {k: v for k, v in held_out.items() if k not in ("recon_mse", "kl")}
