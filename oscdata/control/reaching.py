@@ -56,6 +56,7 @@ from ..layout.episode import Episode
 from ..model import LoadedModel
 from ..sim.arm import PANDA_VELOCITY_LIMITS, JointReachConfig, JointReachEnv
 from ..sim.arm_ik import PandaKinematics, default_kinematics
+from ..windows import WindowFeaturizer
 from .runlog import METRICS, LatentLog, write_run
 
 #: The latent dimensions Eq. 9 drives.
@@ -130,6 +131,10 @@ class ReachPlan:
     commanded_speed_ratio: float
 
 
+#: the state fields a reach plan knows at its start and goal
+_PLANNED_FIELDS = ("joint_pos", "ee_pos", "goal_pos")
+
+
 class ReachPlanner:
     """Encodes reach states, generates the Eq. 9 drive and decodes it to joint targets for one model."""
 
@@ -143,7 +148,7 @@ class ReachPlanner:
                            f"{loaded.model.latent_dim}")
         if spec.control_frame:
             raise OscError("the reach planner needs a model without a control frame")
-        missing = [n for n in ("joint_pos", "ee_pos", "goal_pos") if n not in spec.inputs]
+        missing = [n for n in _PLANNED_FIELDS if n not in spec.inputs]
         if missing or "joint_pos" not in spec.targets:
             raise OscError(f"model {loaded.model_id} must encode joint_pos, ee_pos and goal_pos and decode "
                            f"joint_pos (inputs {list(spec.inputs)}, targets {list(spec.targets)})")
@@ -151,10 +156,11 @@ class ReachPlanner:
         self.config = config or ReachDeployConfig()
         self.kin = kinematics or default_kinematics()
         self.velocity_limits = PANDA_VELOCITY_LIMITS.copy()
-        widths = {n: ARM.field(n).size for n in spec.inputs}
-        offsets = np.cumsum([0] + [widths[n] for n in spec.inputs])
-        self._input_slices = {n: slice(int(offsets[i]), int(offsets[i + 1])) for i, n in enumerate(spec.inputs)}
-        self._width = int(offsets[-1])
+        self.featurizer = WindowFeaturizer(spec)
+        extra = [n for n in self.featurizer.raw_fields if n not in _PLANNED_FIELDS]
+        if extra:
+            raise OscError(f"model {loaded.model_id} reads {', '.join(extra)}; the reach planner knows only "
+                           f"{', '.join(_PLANNED_FIELDS)} of its start and goal states")
         names = loaded.config["features"]["target"]
         self._q_cols = np.array([i for i, n in enumerate(names) if n.split(".", 1)[0] == "joint_pos"])
         stats = loaded.stats
@@ -167,22 +173,15 @@ class ReachPlanner:
         """Dimension of z."""
         return self.loaded.model.latent_dim
 
-    def state_vector(self, q: np.ndarray, ee: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """The model's input x for arm states, in its feature order: ``(..., Fin)`` from ``(..., 7)``
-        joint angles, ``(..., 3)`` grip-site and ``(..., 3)`` goal positions."""
-        values = {"joint_pos": q, "ee_pos": ee, "goal_pos": goal}
-        lead = np.shape(q)[:-1]
-        x = np.zeros((*lead, self._width), dtype=np.float32)
-        for name, sl in self._input_slices.items():
-            x[..., sl] = np.asarray(values[name], dtype=np.float32)
-        return x
+    def state_rows(self, q: np.ndarray, ee: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Raw window rows ``(..., width)`` of arm states from ``(..., 7)`` joint angles, ``(..., 3)``
+        grip-site and ``(..., 3)`` goal positions (the fields the reach planner's models encode)."""
+        return self.featurizer.rows_of(dict(zip(_PLANNED_FIELDS, (q, ee, goal), strict=True)))
 
     @torch.inference_mode()
-    def encode(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(μ, log σ²) ``(n, D)`` of resting states ``(n, Fin)`` (repeated over the history N)."""
-        states = np.asarray(states, dtype=np.float32)
-        windows = np.repeat(states[:, None, :], self.loaded.spec.history, axis=1)
-        x = torch.from_numpy(self.loaded.stats.x(windows))
+    def encode(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(μ, log σ²) ``(n, D)`` of resting states given as raw rows ``(n, width)`` (see :meth:`state_rows`)."""
+        x = torch.from_numpy(self.loaded.stats.x(self.featurizer.resting_inputs(rows)))
         mu, log_var = self.loaded.model.encode(x)
         return mu.numpy().astype(np.float64), log_var.numpy().astype(np.float64)
 
@@ -208,8 +207,8 @@ class ReachPlanner:
         q_start = np.asarray(q_start, dtype=np.float64)
         goal = np.asarray(goal, dtype=np.float64)
         q_goal, ik_error = self.goal_joints(goal, q_start)
-        states = np.stack([self.state_vector(q_start, ee_start, goal),
-                           self.state_vector(q_goal, self.kin.fk(q_goal), goal)])
+        states = self.state_rows(np.stack([q_start, q_goal]), np.stack([ee_start, self.kin.fk(q_goal)]),
+                                 np.stack([goal, goal]))
         mu, log_var = self.encode(states)
         lo, hi = self.kin.lower + c.limit_margin, self.kin.upper - c.limit_margin
         horizon = c.horizon
@@ -306,8 +305,8 @@ def run_reach(env: JointReachEnv, planner: ReachPlanner, task: ReachTask) -> Rea
     buf["success"][:, 0] = (dist < c.success_radius) & (speeds < env.config.success_speed)
     data = dict(buf, action=np.repeat(plan.action[None, :], n, axis=0))
     steps = slice(0, horizon + 1)
-    mu, log_var = planner.encode(planner.state_vector(buf["joint_pos"][steps], buf["ee_pos"][steps],
-                                                      buf["goal_pos"][steps]))
+    mu, log_var = planner.encode(planner.state_rows(buf["joint_pos"][steps], buf["ee_pos"][steps],
+                                                    buf["goal_pos"][steps]))
     latent = LatentLog(mu=mu, log_var=log_var, z=plan.z, drive_dims=np.array(DRIVE_DIMS, dtype=np.int32),
                        drive_value=plan.z[:, list(DRIVE_DIMS)], phase=plan.phase,
                        stance_counter=np.zeros(horizon + 1, dtype=np.int32),

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import shutil
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -408,9 +408,26 @@ class WindowFeaturizer:
         """The raw rows ``(T, width)`` of an episode."""
         return episode.flat(self.raw_fields)
 
-    def row(self, fields: dict[str, np.ndarray]) -> np.ndarray:
-        """One raw row from per-tick field values (float32, as a logged episode stores them)."""
-        return np.concatenate([np.asarray(fields[n], dtype=np.float32).reshape(-1) for n in self.raw_fields])
+    def rows_of(self, fields: Mapping[str, np.ndarray]) -> np.ndarray:
+        """Raw rows ``(..., width)`` from field values with any leading shape (float32, as a logged
+        episode stores them); an :class:`OscError` names the fields the spec needs but ``fields`` lacks."""
+        missing = [n for n in self.raw_fields if n not in fields]
+        if missing:
+            raise OscError(f"the window spec needs field(s) {', '.join(missing)}, which the states lack")
+        parts = []
+        for n in self.raw_fields:
+            v = np.asarray(fields[n], dtype=np.float32)
+            shape = self.spec.layout.field(n).shape
+            parts.append(v.reshape(*v.shape[:v.ndim - len(shape)], -1))
+        return np.concatenate(parts, axis=-1)
+
+    def resting_inputs(self, rows: np.ndarray) -> np.ndarray:
+        """Encoder inputs ``(n, N, Fin)`` of states held still: each raw row ``(n, width)`` repeated
+        over the whole history (the encoding of a resting state, e.g. a reach's start or goal)."""
+        rows = np.asarray(rows, dtype=np.float32).reshape(-1, self.width)
+        span = self.spec.past_ticks + 1
+        base = np.repeat(rows, span, axis=0)
+        return self.inputs(base, np.arange(len(rows)) * span + self.spec.past_ticks)
 
     def features(self, base: np.ndarray, anchors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Unnormalised encoder inputs ``(B, N, Fin)`` and targets ``(B, M+1, Ftgt)`` at ``anchors``.
