@@ -42,6 +42,17 @@ def synthetic_store(ticks: int, workdir: Path) -> WindowStore:
                        dataset={"name": f"synthetic-{ticks}", "content_hash": f"synthetic-{ticks}"})
 
 
+def _anon_huge_mib() -> float | None:
+    """Anonymous memory of this process in transparent huge pages (Linux), in MiB."""
+    try:
+        for line in Path("/proc/self/smaps_rollup").read_text().splitlines():
+            if line.startswith("AnonHugePages:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return None
+
+
 def main(argv: list[str] | None = None) -> dict[str, float]:
     """Run the benchmark, print a table and return the numbers."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -60,6 +71,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     t0 = time.perf_counter()
     first = store.gather(np.sort(rng.choice(train, args.batch, replace=False)))
     t_tables = time.perf_counter() - t0
+    huge_mib = _anon_huge_mib()
     nbytes = first.x.nbytes + first.y.nbytes + first.action.nbytes + first.contact.nbytes
     n_floats = nbytes // 4
     # a source as large as the store's base arrays, so the copy reads memory, not cache
@@ -90,6 +102,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         ("numpy copy (median)", f"{c * 1e3:.3f} ms", f"{nbytes / c / 2**30:.2f} GiB/s"),
         ("ratio copy/gather", f"{ratio:.2f}", f"target ≥ {TARGET_RATIO}: {verdict}"),
         ("peak RSS", f"{peak_mib:,.0f} MiB", "whole process"),
+        ("huge pages", "n/a" if huge_mib is None else f"{huge_mib:,.0f} MiB",
+         "transparent huge pages backing the process after the tables were built"),
     ]
     width = max(len(r[0]) for r in rows)
     for name, value, note in rows:

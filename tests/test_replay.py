@@ -89,7 +89,10 @@ def test_batched_replay_stays_within_tolerance(trot_run: tuple[Path, Path]) -> N
     batched = replay_episode(episode, loaded, logged=logged, exact=False)
     assert not batched.exact
     assert batched.comparison is not None
-    assert batched.comparison["max_abs_mu"] <= 1e-4 and batched.comparison["max_abs_log_var"] <= 1e-4
+    # batched matrix products round differently: a few float32 ulps of the values' magnitude (this
+    # model saw random data, so the simulator's states drive |μ| and |log σ²| into the hundreds)
+    for key, values in (("max_abs_mu", batched.mu), ("max_abs_log_var", batched.log_var)):
+        assert batched.comparison[key] <= 1e-5 * max(1.0, float(np.abs(values).max()))
 
 
 def test_replay_of_a_recording_through_an_import_mapping(trot_run: tuple[Path, Path], tmp_path: Path) -> None:

@@ -76,6 +76,28 @@ def test_store_matches_naive_reference(tmp_path: Path, N: int, r: int, M: int, J
         np.testing.assert_array_equal(b.contact, c_ref)
 
 
+@pytest.mark.parametrize("drop", [("inputs", "base_pos"), ("inputs", "base_quat"), ("targets", "base_pos"),
+                                  ("targets", "base_quat")])
+def test_pose_features_when_a_spec_keeps_only_part_of_the_pose(tmp_path: Path, drop: tuple[str, str]) -> None:
+    side, field = drop
+    base = preset("trot")
+    spec = replace(base, history=4, stride=2, horizon=3, contact_horizon=2, val_fraction=0.0,
+                   **{side: tuple(n for n in getattr(base, side) if n != field)})
+    episodes = [random_episode(QUADRUPED, L, seed=7 + i) for i, L in enumerate((30, 24))]
+    x_ref, y_ref, _, _ = naive_windows(spec, episodes)
+    b = _store(tmp_path, spec, episodes).gather(valid_anchors(spec, [30, 24])[0], normalise=False)
+    np.testing.assert_allclose(b.x, x_ref, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(b.y, y_ref, rtol=1e-5, atol=1e-5)
+
+
+def test_anchors_outside_the_store_are_an_error(tmp_path: Path) -> None:
+    spec = replace(preset("trot"), history=4, stride=2, horizon=3, contact_horizon=2, val_fraction=0.0)
+    store = _store(tmp_path, spec, [random_episode(QUADRUPED, 30, seed=1)])
+    for bad in ([spec.past_ticks - 1], [30], [10**6]):
+        with pytest.raises(OscError, match="outside the store"):
+            store.gather(np.array(bad))
+
+
 def test_short_episodes_yield_no_windows() -> None:
     spec = preset("trot")
     anchors, ep = valid_anchors(spec, [spec.span - 1, spec.span, spec.span + 2])

@@ -105,8 +105,8 @@ def replay_episode(episode: Episode, loaded: LoadedModel, *, logged: dict[str, n
     """Encode every full window of ``episode`` (anchors r(N−1) … T−1, one per tick).
 
     ``exact`` encodes one window at a time on one thread, as a live loop does, so a deployment's
-    logged latents are reproduced bit for bit (batched matrix products round differently, by
-    up to about 1e-5); by default it is on when ``logged`` latents are given.
+    logged latents are reproduced bit for bit (batched matrix products round differently, by a
+    few float32 units in the last place); by default it is on when ``logged`` latents are given.
     """
     spec = loaded.spec
     if episode.layout.robot != spec.robot:

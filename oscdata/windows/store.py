@@ -28,6 +28,7 @@ from .index import (
     target_offsets,
     valid_anchors,
 )
+from .kernels import FRAME_WIDTH, POSE_WIDTH, gather_posed
 from .spec import WindowSpec
 
 INFO = "windows.json"
@@ -206,10 +207,10 @@ class _Plan:
         modulo the stride r (all ticks ≡ 0, then ≡ 1, …), so the N history samples of a window, its
         M+1 targets and its J contact states are consecutive rows: a batch is one block copy per
         window and table. The control-frame pose depends on the window, so a pose table keeps each
-        tick's position p (relative to its episode's first tick, for float32 precision), the first
-        two columns of its rotation matrix R and a 1, and a frame table (R, (Rᵀp)ᵀ, 1) for the tick
-        as a control frame; :meth:`gather` maps the pose rows to the normalised R0ᵀ(p − p0) and the
-        6-D rotation of R0ᵀR with one small matrix product per window.
+        tick's position p (relative to its episode's first tick, for float32 precision) and the
+        first two columns of its rotation matrix R, and a frame table (R, (Rᵀp)ᵀ) the tick as a
+        control frame; :meth:`gather` turns the pose rows into the normalised R0ᵀ(p − p0) and the
+        6-D rotation of R0ᵀR as it copies each feature row (:func:`kernels.gather_posed`).
         """
         x_plain, x_pos, x_rot = self._columns(self.spec.inputs)
         y_plain, y_pos, y_rot = self._columns(self.spec.targets)
@@ -221,8 +222,8 @@ class _Plan:
         fx = _zeroed((rows_total, self.in_width), np.float32)
         fy = fx if same else _zeroed((rows_total, self.tgt_width), np.float32)
         fc = _zeroed((rows_total, contacts.shape[1]), bool)
-        pose = _zeroed((rows_total, 10), np.float32) if self.pose else None
-        frame = _zeroed((rows_total, 13), np.float32) if self.pose else None
+        pose = _zeroed((rows_total, POSE_WIDTH), np.float32) if self.pose else None
+        frame = _zeroed((rows_total, FRAME_WIDTH), np.float32) if self.pose else None
         chunk = 1 << 16
         for start in range(0, total, chunk):
             rows = np.asarray(base[start:start + chunk])
@@ -241,55 +242,35 @@ class _Plan:
                 first = offsets[np.searchsorted(offsets, ticks, side="right") - 1]
                 m = quat_to_matrix(rows[:, q].astype(np.float64))
                 rel = rows[:, p].astype(np.float64) - np.asarray(base[first][:, p], dtype=np.float64)
-                block = np.empty((len(rows), 10), dtype=np.float32)
-                block[:, :3] = rel
-                block[:, 3:9] = matrix_to_rot6d(m)
-                block[:, 9] = 1.0
-                pose[dest] = block
-                # as a control frame: (R row-major, (Rᵀp)ᵀ, 1), the features that build w in gather
-                frame[dest] = np.concatenate([m.reshape(len(rows), 9), np.einsum("ti,tij->tj", rel, m),
-                                              np.ones((len(rows), 1))], axis=1)
+                pose[dest] = np.concatenate([rel, matrix_to_rot6d(m)], axis=1)
+                # as a control frame: (R row-major, (Rᵀp)ᵀ)
+                frame[dest] = np.concatenate([m.reshape(len(rows), 9), np.einsum("ti,tij->tj", rel, m)], axis=1)
         act = ((np.asarray(actions, dtype=np.float64) - a_mean) / a_std).astype(np.float32)
         return _Tables(
-            stride=r, per_residue=per_residue,
-            x=_windows(fx, self.spec.history), y=_windows(fy, self.spec.horizon + 1),
+            stride=r, per_residue=per_residue, history=self.spec.history, targets=self.spec.horizon + 1,
+            x_rows=fx, y_rows=fy, x=_windows(fx, self.spec.history), y=_windows(fy, self.spec.horizon + 1),
             contact=_windows(fc, self.spec.contact_horizon) if self.spec.contact_horizon else None,
-            action=act, contact_width=contacts.shape[1],
-            pose=None if pose is None else _windows(pose, self.spec.history + self.spec.horizon), frame=frame,
+            action=act, contact_width=contacts.shape[1], pose=pose, frame=frame,
             x_pose=_PoseColumns.of(x_mean, x_std, x_pos, x_rot), y_pose=_PoseColumns.of(y_mean, y_std, y_pos, y_rot))
 
     def gather(self, tables: _Tables, anchors: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(x, y, action, contact) of the windows at ``anchors`` from :meth:`tables`."""
-        n = self.spec.history
+        n = tables.history
         quotient, residue = np.divmod(anchors - self.spec.past_ticks, tables.stride)
         start = residue * tables.per_residue + quotient
-        act = np.take(tables.action, anchors, axis=0, mode="clip")
+        # window rows run from start to start + N + M - 1; outside the tables is not a window at all
+        if len(start) and (quotient.min() < 0 or quotient.max() + n + tables.targets - 1 > tables.per_residue
+                           or anchors.max() >= len(tables.action)):
+            raise OscError("an anchor is outside the store's ticks (use anchors from `anchors` or `split`)")
+        act = np.take(tables.action, anchors, axis=0)
         contact = tables.contact[start + (n - 1)] if tables.contact is not None else \
             np.zeros((len(anchors), 0, tables.contact_width), dtype=bool)
         if tables.pose is None or tables.frame is None:
             return tables.x[start], tables.y[start + (n - 1)], act, contact
-        g = tables.pose[start]  # (B, N+M, 10): the history samples, then the targets after k
-        # rows (p, c0, c1, 1) @ w = ((R0ᵀp − R0ᵀp0 − mean_p)/std_p, (R0ᵀc0, R0ᵀc1 − mean_r)/std_r), with
-        # the input statistics in columns 0–8 and the target statistics in 9–17; w is linear in the
-        # control frame's (R0, (R0ᵀp0)ᵀ, 1), so one small matrix product builds it for the whole batch
-        frame = np.take(tables.frame, start, axis=0, mode="clip")
-        w = np.matmul(frame, tables.pose_map).reshape(len(anchors), 10, 18)
-        # each output gets its pose columns right after its rows are copied, while they are in cache
-        x = tables.x[start]
-        _pose_into(x, g[:, :n], w[..., :9], tables.x_pose)
-        y = tables.y[start + (n - 1)]
-        _pose_into(y, g[:, n - 1:], w[..., 9:], tables.y_pose)
+        xp, yp = tables.x_pose, tables.y_pose
+        x, y = gather_posed(tables.x_rows, tables.y_rows, tables.pose, tables.frame, start, n, tables.targets,
+                            xp.cols, xp.mean, xp.inv, yp.cols, yp.mean, yp.inv)
         return x, y, act, contact
-
-
-def _pose_into(out: np.ndarray, rows: np.ndarray, w: np.ndarray, cols: _PoseColumns) -> None:
-    """Write ``rows @ w`` (the normalised control-frame pose) into the pose columns of ``out``."""
-    if cols.contiguous is not None:
-        np.matmul(rows, w, out=out[..., cols.contiguous])
-    elif cols.parts:
-        res = np.matmul(rows, w)
-        for dst, src in cols.parts:
-            out[..., dst] = res[..., src]
 
 
 def _zeroed(shape: tuple[int, int], dtype: type) -> np.ndarray:
@@ -311,30 +292,32 @@ def _windows(table: np.ndarray, length: int) -> np.ndarray:
 
 @dataclass
 class _PoseColumns:
-    """Where the 9 control-frame pose features go in a feature row, and their normalisation."""
+    """Where the 9 control-frame pose features (p, then the 6-D rotation) go in a feature row
+    (column, or −1 where the spec lacks the field), and their normalisation."""
 
     mean: np.ndarray
     inv: np.ndarray
-    parts: list[tuple[slice, slice]]
-    contiguous: slice | None
+    cols: np.ndarray
 
     @classmethod
     def of(cls, mean: np.ndarray, std: np.ndarray, pos: slice | None, rot: slice | None) -> _PoseColumns:
-        parts = [(d, s) for d, s in ((pos, slice(0, 3)), (rot, slice(3, 9))) if d is not None]
-        m, sd = np.zeros(9, np.float32), np.ones(9, np.float32)
-        for d, s in parts:
-            m[s], sd[s] = mean[d], std[d]
-        contiguous = slice(pos.start, rot.stop) if pos is not None and rot is not None and pos.stop == rot.start \
-            else None
-        return cls(m, (1.0 / sd).astype(np.float32), parts, contiguous)
+        m, sd, cols = np.zeros(9, np.float32), np.ones(9, np.float32), np.full(9, -1, np.int64)
+        for d, s in ((pos, slice(0, 3)), (rot, slice(3, 9))):
+            if d is not None:
+                m[s], sd[s], cols[s] = mean[d], std[d], np.arange(d.start, d.stop)
+        return cls(m, (1.0 / sd).astype(np.float32), cols)
 
 
 @dataclass
 class _Tables:
-    """Window views of the per-tick tables of one normalisation (see :meth:`_Plan.tables`)."""
+    """The per-tick tables of one normalisation (see :meth:`_Plan.tables`), with window views."""
 
     stride: int
     per_residue: int
+    history: int
+    targets: int
+    x_rows: np.ndarray
+    y_rows: np.ndarray
     x: np.ndarray
     y: np.ndarray
     contact: np.ndarray | None
@@ -344,22 +327,6 @@ class _Tables:
     frame: np.ndarray | None
     x_pose: _PoseColumns
     y_pose: _PoseColumns
-
-    def __post_init__(self) -> None:
-        # (inputs | targets, p | c0 | c1, xyz)
-        self.pose_inv = np.stack([self.x_pose.inv, self.y_pose.inv]).reshape(2, 3, 3)
-        self.pose_bias = -np.stack([self.x_pose.mean * self.x_pose.inv,
-                                    self.y_pose.mean * self.y_pose.inv]).reshape(2, 3, 3)
-        # pose_map (13, 10·18): (R0 row-major, (R0ᵀp0)ᵀ, 1) → the matrix w of :meth:`_Plan.gather`
-        m = np.zeros((13, 10, 2, 3, 3), dtype=np.float32)  # (feature, w row, inputs|targets, p|c0|c1, xyz)
-        for i in range(3):
-            for a in range(3):
-                for j in range(3):
-                    m[3 * a + j, 3 * i + a, :, i, j] = self.pose_inv[:, i, j]
-        m[12, 9] = self.pose_bias
-        for j in range(3):
-            m[9 + j, 9, :, 0, j] = -self.pose_inv[:, 0, j]
-        self.pose_map = m.reshape(13, 180)
 
 
 class _Moments:
