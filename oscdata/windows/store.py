@@ -2,8 +2,9 @@
 
 Windows are never materialised: a store holds the concatenated per-tick arrays of all episodes
 (memory-mapped ``.npy``), the valid anchor ticks k, the episode split and the statistics, and
-:meth:`WindowStore.gather` assembles a batch of (X_k, X_k^+, a_k, S_k) with one fancy-index
-gather per array.
+:meth:`WindowStore.gather` assembles a batch of (X_k, X_k^+, a_k, S_k) from in-memory per-tick
+feature tables: a block copy per window and table, and, where the features include the
+control-frame base pose, the compiled kernel of :mod:`.kernels`.
 """
 
 from __future__ import annotations
@@ -276,7 +277,7 @@ class _Plan:
 def _zeroed(shape: tuple[int, int], dtype: type) -> np.ndarray:
     """A zero-filled table. ``np.empty`` + fill, not ``np.zeros``: numpy advises transparent huge
     pages for large ``empty`` buffers but not for ``zeros`` (calloc), and with 4 KiB pages the random
-    window reads of :meth:`_Plan.gather` spend about 15 % of their time on TLB misses."""
+    window reads of :meth:`_Plan.gather` miss the TLB far more often (gathers about 15 % slower)."""
     table = np.empty(shape, dtype=dtype)
     table.fill(0)
     return table
