@@ -122,29 +122,45 @@ def _rows(out: np.ndarray, at: int, width: int, count: int, table: np.ndarray, r
 
 
 @numba.njit(nogil=True, boundscheck=False, cache=True)
-def gather_posed(fx: np.ndarray, fy: np.ndarray, pose: np.ndarray, frame: np.ndarray, start: np.ndarray,
-                 history: int, targets: int, x_cols: np.ndarray, x_mean: np.ndarray, x_inv: np.ndarray,
-                 y_cols: np.ndarray, y_mean: np.ndarray, y_inv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(x ``(B, history, Fx)``, y ``(B, targets, Fy)``) of the windows whose first feature row is
-    ``start[b]``: x from rows start … start+history−1 of ``fx``, y from rows start+history−1 … of
-    ``fy``, each with its pose features relative to the pose of row ``start[b]``.
+def gather_posed(fx: np.ndarray, fy: np.ndarray, pose: np.ndarray, frame: np.ndarray, fc: np.ndarray,
+                 actions: np.ndarray, start: np.ndarray, anchors: np.ndarray, history: int, targets: int,
+                 contacts: int, x_cols: np.ndarray, x_mean: np.ndarray, x_inv: np.ndarray, y_cols: np.ndarray,
+                 y_mean: np.ndarray, y_inv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(x ``(B, history, Fx)``, y ``(B, targets, Fy)``, a ``(B, A)``, s ``(B, contacts, C)``) of the
+    windows whose first feature row is ``start[b]`` and whose anchor tick is ``anchors[b]``: x from
+    rows start … start+history−1 of ``fx``, y and s from rows start+history−1 … of ``fy`` and
+    ``fc``, each pose feature relative to the pose of row ``start[b]``, a from ``actions[anchors]``.
 
-    Tables are C-contiguous float32: ``fx``, ``fy`` feature rows, ``pose`` (rows, 9) and
-    ``frame`` (rows, 12); the caller checks that every window lies inside them.
+    Tables are C-contiguous: ``fx``, ``fy`` (float32 feature rows), ``pose`` (rows, 9), ``frame``
+    (rows, 12), ``fc`` (rows, C) bool, ``actions`` (ticks, A); the caller checks that every window
+    lies inside them.
     """
     b_count = start.shape[0]
-    fw, gw = fx.shape[1], fy.shape[1]
+    fw, gw, cw, aw = fx.shape[1], fy.shape[1], fc.shape[1], actions.shape[1]
     x = np.empty((b_count, history, fw), np.float32)
     y = np.empty((b_count, targets, gw), np.float32)
-    xo, yo = x.reshape(-1), y.reshape(-1)
+    a = np.empty((b_count, aw), np.float32)
+    c = np.empty((b_count, contacts, cw), np.bool_)
+    xo, yo, ao, co = x.reshape(-1), y.reshape(-1), a.reshape(-1), c.reshape(-1)
     tx, ty, p, fr = fx.reshape(-1), fy.reshape(-1), pose.reshape(-1), frame.reshape(-1)
+    tc, ta = fc.reshape(-1), actions.reshape(-1)
     for b in range(min(_AHEAD, b_count)):
         _prefetch_window(tx, ty, p, fr, start[b], history, targets, fw, gw)
     for b in range(b_count):
         s = start[b]
         if b + _AHEAD < b_count:
             # windows are scattered: start fetching a later one while this one is copied
-            _prefetch_window(tx, ty, p, fr, start[b + _AHEAD], history, targets, fw, gw)
+            t = start[b + _AHEAD]
+            _prefetch_window(tx, ty, p, fr, t, history, targets, fw, gw)
+            if contacts * cw > 0:
+                _prefetch(tc, (t + history - 1) * cw)
+            if aw > 0:
+                _prefetch(ta, anchors[b + _AHEAD] * aw)
         _rows(xo, b * history * fw, fw, history, tx, s, p, fr, s, x_cols, x_mean, x_inv)
         _rows(yo, b * targets * gw, gw, targets, ty, s + history - 1, p, fr, s, y_cols, y_mean, y_inv)
-    return x, y
+        for i in range(aw):
+            ao[b * aw + i] = ta[anchors[b] * aw + i]
+        first = (s + history - 1) * cw
+        for i in range(contacts * cw):
+            co[b * contacts * cw + i] = tc[first + i]
+    return x, y, a, c

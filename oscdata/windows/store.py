@@ -249,7 +249,8 @@ class _Plan:
         act = ((np.asarray(actions, dtype=np.float64) - a_mean) / a_std).astype(np.float32)
         return _Tables(
             stride=r, per_residue=per_residue, history=self.spec.history, targets=self.spec.horizon + 1,
-            x_rows=fx, y_rows=fy, x=_windows(fx, self.spec.history), y=_windows(fy, self.spec.horizon + 1),
+            contacts=self.spec.contact_horizon, x_rows=fx, y_rows=fy, contact_rows=fc,
+            x=_windows(fx, self.spec.history), y=_windows(fy, self.spec.horizon + 1),
             contact=_windows(fc, self.spec.contact_horizon) if self.spec.contact_horizon else None,
             action=act, contact_width=contacts.shape[1], pose=pose, frame=frame,
             x_pose=_PoseColumns.of(x_mean, x_std, x_pos, x_rot), y_pose=_PoseColumns.of(y_mean, y_std, y_pos, y_rot))
@@ -259,19 +260,20 @@ class _Plan:
         n = tables.history
         quotient, residue = np.divmod(anchors - self.spec.past_ticks, tables.stride)
         start = residue * tables.per_residue + quotient
-        # window rows run from start to start + N + M - 1; outside the tables is not a window at all
-        if len(start) and (quotient.min() < 0 or quotient.max() + n + tables.targets - 1 > tables.per_residue
+        # window rows run from start to start + N − 1 + max(M + 1, J); outside the tables is not a window
+        future_rows = max(tables.targets, tables.contacts)
+        if len(start) and (quotient.min() < 0 or quotient.max() + n - 1 + future_rows > tables.per_residue
                            or anchors.max() >= len(tables.action)):
             raise OscError("an anchor is outside the store's ticks (use anchors from `anchors` or `split`)")
+        if tables.pose is not None and tables.frame is not None:
+            xp, yp = tables.x_pose, tables.y_pose
+            return gather_posed(tables.x_rows, tables.y_rows, tables.pose, tables.frame, tables.contact_rows,
+                                tables.action, start, anchors, n, tables.targets, tables.contacts,
+                                xp.cols, xp.mean, xp.inv, yp.cols, yp.mean, yp.inv)
         act = np.take(tables.action, anchors, axis=0)
         contact = tables.contact[start + (n - 1)] if tables.contact is not None else \
             np.zeros((len(anchors), 0, tables.contact_width), dtype=bool)
-        if tables.pose is None or tables.frame is None:
-            return tables.x[start], tables.y[start + (n - 1)], act, contact
-        xp, yp = tables.x_pose, tables.y_pose
-        x, y = gather_posed(tables.x_rows, tables.y_rows, tables.pose, tables.frame, start, n, tables.targets,
-                            xp.cols, xp.mean, xp.inv, yp.cols, yp.mean, yp.inv)
-        return x, y, act, contact
+        return tables.x[start], tables.y[start + (n - 1)], act, contact
 
 
 def _zeroed(shape: tuple[int, int], dtype: type) -> np.ndarray:
@@ -317,8 +319,10 @@ class _Tables:
     per_residue: int
     history: int
     targets: int
+    contacts: int
     x_rows: np.ndarray
     y_rows: np.ndarray
+    contact_rows: np.ndarray
     x: np.ndarray
     y: np.ndarray
     contact: np.ndarray | None
