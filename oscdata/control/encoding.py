@@ -7,6 +7,8 @@ loop uses, so both see the same inputs.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import torch
 
@@ -34,11 +36,13 @@ def encode_episodes(loaded: LoadedModel, episodes: list[Episode], *, batch: int 
 
 @torch.inference_mode()
 def encode_rows(loaded: LoadedModel, featurizer: WindowFeaturizer, rows: np.ndarray, anchors: np.ndarray, *,
-                batch: int = 4096, encode_batch: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+                batch: int = 4096, encode_batch: int | None = None,
+                progress: Callable[[int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """μ and log σ² (float32, ``(len(anchors), D)``) of the windows of raw ``rows`` anchored at ``anchors``.
 
     Windows are built ``batch`` at a time and encoded ``encode_batch`` at a time (default: all of
     a batch at once); ``encode_batch=1`` uses the same matrix kernels as a batch-1 control loop.
+    ``progress(n)`` is called after each batch of ``n`` windows.
     """
     d = loaded.model.latent_dim
     mu = np.empty((len(anchors), d), dtype=np.float32)
@@ -50,4 +54,6 @@ def encode_rows(loaded: LoadedModel, featurizer: WindowFeaturizer, rows: np.ndar
         for e in range(0, len(a), step):
             m, v = loaded.model.encode(torch.from_numpy(x[e:e + step]))
             mu[s + e:s + e + len(m)], lv[s + e:s + e + len(m)] = m.numpy(), v.numpy()
+        if progress is not None:
+            progress(len(a))
     return mu, lv

@@ -11,7 +11,6 @@ loop uses, and the result is written as ``RUNDIR/replay.mcap`` (the log's robot 
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +23,7 @@ import torch
 
 from .. import __version__
 from ..errors import OscError
-from ..io.atomic import atomic_dir
+from ..io.atomic import atomic_dir, json_text
 from ..io.mcap_writer import write_episode
 from ..io.rosbag_import import import_rosbag, load_mapping
 from ..io.topics import latent_topic
@@ -116,20 +115,13 @@ def replay_episode(episode: Episode, loaded: LoadedModel, *, logged: dict[str, n
     ticks = np.arange(spec.past_ticks, len(rows), dtype=np.int64)
     if len(ticks) == 0:
         raise OscError(f"the log has {len(rows)} ticks, fewer than one window needs ({spec.past_ticks + 1})")
-    d = loaded.model.latent_dim
-    mu = np.empty((len(ticks), d), dtype=np.float32)
-    log_var = np.empty((len(ticks), d), dtype=np.float32)
     exact = logged is not None if exact is None else exact
     threads = torch.get_num_threads()
     if exact:
         torch.set_num_threads(1)
     try:
-        for s in range(0, len(ticks), batch):
-            part = ticks[s:s + batch]
-            mu[s:s + len(part)], log_var[s:s + len(part)] = encode_rows(loaded, fz, rows, part, batch=batch,
-                                                                        encode_batch=1 if exact else None)
-            if progress is not None:
-                progress(len(part))
+        mu, log_var = encode_rows(loaded, fz, rows, ticks, batch=batch, encode_batch=1 if exact else None,
+                                  progress=progress)
     finally:
         torch.set_num_threads(threads)
     period = episode.layout.period_ns
@@ -173,4 +165,4 @@ def _write_replay(tmp: Path, log: str | Path, mapping: str | Path | None, episod
         "comparison_with_logged_latent": result.comparison,
         "package_version": __version__,
     }
-    (tmp / REPLAY_INFO).write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
+    (tmp / REPLAY_INFO).write_text(json_text(info))

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import OscError
-from ..io.atomic import atomic_dir
+from ..io.atomic import atomic_dir, json_text
 from ..io.mcap_reader import McapFile, read_columns, read_episode
 from ..io.mcap_writer import write_episode
 from ..io.topics import LATENT_TOPIC, latent_topic
@@ -49,8 +49,8 @@ def write_run(rundir: str | Path, episode: Episode, latent: LatentLog | None, me
                                   latent.phase, latent.stance_counter, latent.stamps_ns))
     with atomic_dir(rundir, overwrite=overwrite) as tmp:
         write_episode(tmp / RUN_MCAP, episode, extra=extra)
-        (tmp / METRICS).write_text(json.dumps(metrics, indent=2, sort_keys=True, allow_nan=False) + "\n")
-        (tmp / RUN_INFO).write_text(json.dumps(info, indent=2, sort_keys=True, allow_nan=False) + "\n")
+        (tmp / METRICS).write_text(json_text(metrics))
+        (tmp / RUN_INFO).write_text(json_text(info))
     return Path(rundir)
 
 

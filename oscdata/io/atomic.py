@@ -73,6 +73,11 @@ def write_text_atomic(path: str | Path, text: str) -> None:
         tmp.write_text(text)
 
 
+def json_text(obj: Any) -> str:
+    """``obj`` as indented JSON with sorted keys and no NaN (identical content, identical bytes)."""
+    return json.dumps(obj, indent=2, sort_keys=True, allow_nan=False) + "\n"
+
+
 def write_json_atomic(path: str | Path, obj: Any) -> None:
-    """Write ``obj`` as indented, sorted JSON (no NaN) to ``path`` through a temporary file and a rename."""
-    write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=True, allow_nan=False) + "\n")
+    """Write ``obj`` as :func:`json_text` to ``path`` through a temporary file and a rename."""
+    write_text_atomic(path, json_text(obj))

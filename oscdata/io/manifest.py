@@ -11,6 +11,7 @@ from typing import Any
 import jsonschema
 
 from ..errors import FormatError, NotADatasetError
+from .atomic import json_text
 
 MANIFEST = "manifest.json"
 SCHEMA_VERSION = 1
@@ -56,7 +57,7 @@ def read_manifest(root: str | Path) -> dict[str, Any]:
 
 def dumps_manifest(manifest: dict[str, Any]) -> str:
     """Canonical JSON text of a manifest (sorted keys, so identical content gives identical bytes)."""
-    return json.dumps(manifest, indent=2, sort_keys=True, allow_nan=False) + "\n"
+    return json_text(manifest)
 
 
 def write_manifest(root: str | Path, manifest: dict[str, Any]) -> None:
