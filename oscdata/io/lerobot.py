@@ -377,10 +377,10 @@ class LeRobotReader:
         self.root = Path(root)
         self.layout = layout
         if not self.root.is_dir():
-            raise NotADatasetError(f"{self.root}: not a directory")
+            raise NotADatasetError(self.root, "not a directory")
         info_path = self.root / INFO_PATH
         if not info_path.is_file():
-            raise NotADatasetError(f"{self.root}: not a LeRobot dataset (no {INFO_PATH})")
+            raise NotADatasetError(self.root, f"not a LeRobot dataset (no {INFO_PATH})")
         try:
             info = json.loads(info_path.read_text())
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:

@@ -38,11 +38,11 @@ def read_manifest(root: str | Path) -> dict[str, Any]:
     root = Path(root)
     path = root / MANIFEST
     if not root.exists():
-        raise NotADatasetError(f"{root}: no such directory")
+        raise NotADatasetError(root, "no such directory")
     if not root.is_dir():
-        raise NotADatasetError(f"{root}: not a dataset directory (it is a file)")
+        raise NotADatasetError(root, "not a dataset directory (it is a file)")
     if not path.is_file():
-        raise NotADatasetError(f"{root}: not a dataset (no {MANIFEST})")
+        raise NotADatasetError(root, f"not a dataset (no {MANIFEST})")
     try:
         manifest = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
