@@ -33,7 +33,7 @@ import numpy as np
 import torch
 
 from oscdata.model import Trainer, preset
-from oscdata.model.train import build_model, deterministic, train_step
+from oscdata.model.optimise import build_model, deterministic, train_step
 from oscdata.windows import WindowStore
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

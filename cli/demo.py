@@ -12,7 +12,7 @@ from oscdata.control.walking import deploy_trot, walking_config
 from oscdata.io.validate import validate_dataset
 from oscdata.model import load
 from oscdata.model.config import preset
-from oscdata.model.train import train_dataset
+from oscdata.model.data import train_dataset
 from oscdata.sim.generate import generate_reach_dataset, generate_trot_dataset
 
 from .common import console, handle_errors

@@ -10,7 +10,8 @@ import typer
 from rich import box
 from rich.table import Table
 
-from oscdata.model.registry import diff_models, list_models, publish, resolve
+from oscdata.model.publish import publish
+from oscdata.model.registry import diff_models, list_models, resolve
 
 from .common import console, handle_errors
 

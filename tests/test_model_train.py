@@ -21,9 +21,11 @@ from oscdata.errors import FormatError, OscError
 from oscdata.layout import QUADRUPED
 from oscdata.layout.synthetic import random_episode
 from oscdata.model import Recipe, Trainer, TrainingInterrupted, load, model_id, preset, resolve, set_drive
+from oscdata.model.card import card_problems, read_card_metadata
 from oscdata.model.checkpoint import load_state
 from oscdata.model.evaluate import evaluate
-from oscdata.model.registry import card_problems, diff_models, list_models, publish, read_card_metadata
+from oscdata.model.publish import publish
+from oscdata.model.registry import diff_models, list_models
 from oscdata.windows import WindowStore, build_store
 from oscdata.windows import preset as window_preset
 

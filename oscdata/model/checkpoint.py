@@ -3,19 +3,21 @@
 A checkpoint directory holds ``state.json`` and the ``tensors-<n>.safetensors`` file it names.
 Saving writes the new tensor file, then replaces ``state.json`` atomically, then removes the old
 tensor file, so a process killed at any point leaves a complete checkpoint behind.
+:func:`save_run` and :func:`restore_run` checkpoint a whole training run: network, optimiser,
+noise generator, best weights so far and :class:`TrainingState`.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import torch
 from safetensors.torch import load_file, save_file
 
-from ..errors import FormatError
+from ..errors import FormatError, OscError
 from ..io.atomic import atomic_file, write_json_atomic
 
 STATE = "state.json"
@@ -110,3 +112,59 @@ def load_checkpoint(directory: Path) -> Checkpoint | None:
     if not path.is_file():
         raise FormatError(f"{directory}: checkpoint names {state['tensors']}, which is missing")
     return Checkpoint(load_file(str(path)), state)
+
+
+@dataclass
+class TrainingState:
+    """Where a training run is, saved with every checkpoint (plain JSON data)."""
+
+    #: epochs completed
+    epoch: int = 0
+    #: steps completed in the current epoch
+    step: int = 0
+    global_step: int = 0
+    best_val: float | None = None
+    best_epoch: int | None = None
+    #: epochs since the validation loss last improved
+    bad_epochs: int = 0
+    #: early stopping triggered
+    stopped: bool = False
+    wall_s: float = 0.0
+    #: processes that have worked on the run (1 + resumes)
+    sessions: int = 0
+    #: one row per completed epoch (the columns of ``metrics.parquet``)
+    history: list[dict[str, Any]] = field(default_factory=list)
+    #: loss sums over the current epoch's steps so far, and their window count ``n``
+    partial: dict[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data."""
+        return dict(self.__dict__)
+
+
+def save_run(directory: Path, model_id: str, model: torch.nn.Module, opt: torch.optim.Optimizer,
+             noise: torch.Generator, best: dict[str, torch.Tensor] | None, state: TrainingState) -> None:
+    """Checkpoint a training run of ``model_id`` into ``directory``."""
+    opt_tensors, opt_rest = optimizer_tensors(opt)
+    tensors = {f"model.{k}": v.clone() for k, v in model.state_dict().items()}
+    tensors |= {f"optim.{k}": v for k, v in opt_tensors.items()}
+    if best is not None:
+        tensors |= {f"best.{k}": v for k, v in best.items()}
+    tensors["rng.noise"] = noise.get_state()
+    save_checkpoint(directory, tensors, {"model_id": model_id, "state": state.to_dict(), "optimizer": opt_rest})
+
+
+def restore_run(directory: Path, model_id: str, model: torch.nn.Module, opt: torch.optim.Optimizer,
+                noise: torch.Generator) -> tuple[TrainingState, dict[str, torch.Tensor] | None] | None:
+    """Load the checkpoint of a run of ``model_id`` from ``directory`` into ``model``, ``opt`` and
+    ``noise``; returns its state and best weights, or ``None`` when there is no checkpoint."""
+    ck = load_checkpoint(directory)
+    if ck is None:
+        return None
+    if ck.scalars.get("model_id") != model_id:
+        raise OscError(f"{directory.parent}: checkpoint belongs to another model")
+    model.load_state_dict(ck.group("model"))
+    restore_optimizer(opt, ck.group("optim"), ck.scalars["optimizer"])
+    noise.set_state(ck.tensors["rng.noise"])
+    best = ck.group("best") or None
+    return TrainingState(**ck.scalars["state"]), best

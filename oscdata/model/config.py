@@ -4,17 +4,55 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields, replace
-from typing import Any
+from typing import Any, TypedDict, cast
 
 from ..errors import OscError
-from ..windows import WindowSpec
+from ..windows import WindowSpec, WindowSpecDict
 from ..windows import preset as window_preset
 
-#: Format tag of ``config.json``.
-CONFIG_FORMAT = "oscdata-model-v1"
 #: Length of a model id in hex digits.
 ID_LENGTH = 12
+
+
+class ModelConfigDict(TypedDict):
+    """A :class:`ModelConfig` as plain data."""
+
+    latent_dim: int
+    encoder_hidden: list[int]
+    decoder_hidden: list[int]
+    predictor_hidden: list[int] | None
+    activation: str
+
+
+class TrainConfigDict(TypedDict):
+    """A :class:`TrainConfig` as plain data."""
+
+    epochs: int
+    batch_size: int
+    lr: float
+    weight_decay: float
+    beta: float
+    gamma: float
+    kl_warmup_epochs: int
+    lr_floor: float
+    grad_clip: float | None
+    samples_per_epoch: int | None
+    val_max_windows: int | None
+    patience: int
+    min_delta: float
+    threads: int
+
+
+class RecipeDict(TypedDict):
+    """A :class:`Recipe` as plain data: the ``recipe`` of ``config.json``, and what a model id hashes."""
+
+    preset: str
+    window: WindowSpecDict
+    model: ModelConfigDict
+    train: TrainConfigDict
+    extras: dict[str, Any]
 
 
 @dataclass(frozen=True)
@@ -99,13 +137,14 @@ class Recipe:
         if self.model.predictor_hidden is not None and not self.window.contact_horizon:
             raise OscError("model: a performance predictor needs contact targets (window contact horizon J > 0)")
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> RecipeDict:
         """Plain data for ``config.json`` (lists for tuples)."""
-        return {"preset": self.preset, "window": self.window.to_dict(), "model": _plain(asdict(self.model)),
-                "train": _plain(asdict(self.train)), "extras": _plain(self.extras)}
+        return {"preset": self.preset, "window": self.window.to_dict(),
+                "model": cast(ModelConfigDict, _plain(asdict(self.model))),
+                "train": cast(TrainConfigDict, _plain(asdict(self.train))), "extras": _plain(self.extras)}
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> Recipe:
+    def from_dict(cls, d: Mapping[str, Any]) -> Recipe:
         """Inverse of :meth:`to_dict`."""
         try:
             model = dict(d["model"])
@@ -132,7 +171,7 @@ class Recipe:
         return out
 
 
-def _known(cls: type, d: dict[str, Any]) -> dict[str, Any]:
+def _known(cls: type, d: Mapping[str, Any]) -> Mapping[str, Any]:
     names = {f.name for f in fields(cls)}
     unknown = sorted(set(d) - names)
     if unknown:
@@ -179,7 +218,7 @@ def preset(name: str) -> Recipe:
     return recipe
 
 
-def canonical_json(obj: Any) -> str:
+def canonical_json(obj: object) -> str:
     """Sorted, compact JSON: the text content hashes are taken of."""
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
 

@@ -1,4 +1,5 @@
-"""Held-out evaluation: joint-angle prediction error, contact accuracy and the decoded reach goal state.
+"""Held-out evaluation: validation losses, joint-angle prediction error, contact accuracy and the
+decoded reach goal state.
 
 All metrics decode z = μ (no sampling) on windows of the validation split, so they are
 deterministic for given weights.
@@ -7,13 +8,14 @@ deterministic for given weights.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import torch
 
 from ..errors import OscError
-from ..windows import WindowStore
-from .vae import BetaVAE, kl_divergence
+from ..windows import Split, WindowStore
+from .vae import BetaVAE, kl_divergence, vae_loss
 
 #: FK: joint angles ``(n, J)`` (rad) → positions ``(n, 3)`` (m).
 ForwardKinematics = Callable[[np.ndarray], np.ndarray]
@@ -25,6 +27,30 @@ def _columns(names: list[str], field: str) -> np.ndarray:
 
 def _batches(anchors: np.ndarray, size: int) -> list[np.ndarray]:
     return [anchors[i:i + size] for i in range(0, len(anchors), size)]
+
+
+#: validation windows per forward pass
+VAL_BATCH = 2048
+
+
+@torch.inference_mode()
+def validation_losses(model: BetaVAE, store: WindowStore, val: np.ndarray, *, beta: float,
+                      gamma: float) -> dict[str, float]:
+    """Eq. 3/5 loss terms (``loss``, ``recon``, ``kl``, ``bce``) of z = μ, averaged over the windows ``val``.
+
+    ``kl`` is the full KL divergence of the posterior (the loss weighs it by ``beta``).
+    """
+    model.eval()
+    sums: dict[str, float] = {}
+    for i in range(0, len(val), VAL_BATCH):
+        b = store.gather(val[i:i + VAL_BATCH])
+        contact = torch.from_numpy(b.contact) if model.has_predictor else None
+        out = model(torch.from_numpy(b.x), torch.from_numpy(b.action), sample=False)
+        terms = vae_loss(out, torch.from_numpy(b.y), contact, beta=beta, gamma=gamma)
+        terms["kl"] = kl_divergence(out.mu, out.logvar)
+        for k, v in terms.items():
+            sums[k] = sums.get(k, 0.0) + float(v) * len(b.anchors)
+    return {k: v / len(val) for k, v in sums.items()}
 
 
 @torch.inference_mode()
@@ -40,7 +66,7 @@ def evaluate(model: BetaVAE, store: WindowStore, anchors: np.ndarray | None = No
     * ``contact_accuracy``: fraction of the J×C contact states the performance predictor gets
       right (logit > 0), when the model has one.
     """
-    anchors = store.split("val") if anchors is None else np.asarray(anchors, dtype=np.int64)
+    anchors = store.split(Split.VAL) if anchors is None else np.asarray(anchors, dtype=np.int64)
     if len(anchors) == 0:
         raise OscError("no held-out windows to evaluate (the validation split is empty)")
     names = store.info["target_features"]
@@ -87,7 +113,7 @@ def evaluate(model: BetaVAE, store: WindowStore, anchors: np.ndarray | None = No
 
 
 @torch.inference_mode()
-def reach_goal_error(model: BetaVAE, store: WindowStore, fk: ForwardKinematics, *, split: str = "val",
+def reach_goal_error(model: BetaVAE, store: WindowStore, fk: ForwardKinematics, *, split: Split = Split.VAL,
                      joint_field: str = "joint_pos", ee_field: str = "ee_pos", goal_field: str = "goal_pos",
                      ) -> dict[str, float]:
     """How well the decoded goal state reaches: FK of the decoded joint angles of each episode's last window.
@@ -96,7 +122,7 @@ def reach_goal_error(model: BetaVAE, store: WindowStore, fk: ForwardKinematics, 
     applied to the decoded joint angles; the result is compared with the goal position and with
     the recorded final end-effector position (both from the window's inputs, in metres).
     """
-    eps = store.val_episodes if split == "val" else store.train_episodes
+    eps = store.val_episodes if Split(split) is Split.VAL else store.train_episodes
     if len(eps) == 0:
         raise OscError(f"no episodes in the {split} split to evaluate the goal state on")
     last = store.offsets[eps + 1] - 1 - store.spec.future_ticks
@@ -125,3 +151,16 @@ def reach_goal_error(model: BetaVAE, store: WindowStore, fk: ForwardKinematics, 
         "final_ee_error_median_m": float(np.median(to_final)),
         "goal_episodes": float(len(anchors)),
     }
+
+
+def final_metrics(model: BetaVAE, store: WindowStore, best_row: dict[str, Any],
+                  fk: ForwardKinematics | None = None) -> dict[str, float]:
+    """A trained model's held-out metrics: the validation terms of its best epoch (``best_row``, measured
+    on exactly these weights), :func:`evaluate`'s and, given the arm's ``fk``, :func:`reach_goal_error`'s."""
+    metrics = {k: float(v) for k, v in best_row.items() if k.startswith("val_") and v is not None}
+    held_out = evaluate(model, store)  # its recon_mse and kl repeat val_recon and val_kl
+    metrics["val_windows"] = held_out.pop("windows")
+    metrics |= {k: v for k, v in held_out.items() if k not in ("recon_mse", "kl")}
+    if fk is not None:
+        metrics |= reach_goal_error(model, store, fk)
+    return metrics

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import TypedDict, cast
 
 import torch
 import torch.nn.functional as F
@@ -13,6 +14,18 @@ from ..windows import WindowSpec
 from .config import ModelConfig
 
 _ACT: dict[str, type[nn.Module]] = {"elu": nn.ELU, "relu": nn.ReLU, "tanh": nn.Tanh, "silu": nn.SiLU}
+
+
+class ModelDimsDict(TypedDict):
+    """:class:`ModelDims` as plain data (the ``dims`` of ``config.json``)."""
+
+    history: int
+    input_features: int
+    target_steps: int
+    target_features: int
+    action_dim: int
+    contact_steps: int
+    contact_feet: int
 
 
 @dataclass(frozen=True)
@@ -41,9 +54,9 @@ class ModelDims:
             contact_feet=layout.field(spec.contact).size if spec.contact else 0,
         )
 
-    def to_dict(self) -> dict[str, int]:
+    def to_dict(self) -> ModelDimsDict:
         """Plain data."""
-        return asdict(self)
+        return cast(ModelDimsDict, asdict(self))
 
 
 def mlp(sizes: list[int], activation: str) -> nn.Sequential:

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from .spec import WindowSpec, load_spec, preset
-from .store import Batch, WindowFeaturizer, WindowStore, build_store
+from .build import build_store
+from .featurizer import WindowFeaturizer
+from .spec import WindowSpec, WindowSpecDict, load_spec, preset
+from .store import Batch, DatasetRef, Split, StoreInfo, WindowStore
 
-__all__ = ["Batch", "WindowFeaturizer", "WindowSpec", "WindowStore", "build_store", "load_spec", "preset"]
+__all__ = ["Batch", "DatasetRef", "Split", "StoreInfo", "WindowFeaturizer", "WindowSpec", "WindowSpecDict",
+           "WindowStore", "build_store", "load_spec", "preset"]

@@ -58,7 +58,3 @@ def target_offsets(spec: WindowSpec) -> np.ndarray:
     """Tick offsets of the decoder targets relative to k: 0, r, …, rM."""
     return spec.stride * np.arange(spec.horizon + 1, dtype=np.int64)
 
-
-def contact_offsets(spec: WindowSpec) -> np.ndarray:
-    """Tick offsets of the contact targets relative to k: 0, r, …, r(J-1)."""
-    return spec.stride * np.arange(spec.contact_horizon, dtype=np.int64)

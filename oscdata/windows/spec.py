@@ -3,15 +3,35 @@
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict, cast
 
 from ..errors import OscError
 from ..layout import Layout, get_layout
 
 #: Width of each field once it is in the control frame: a quaternion becomes a 6-D rotation.
 ROT6D = 6
+
+
+class WindowSpecDict(TypedDict):
+    """A :class:`WindowSpec` as plain data (in ``windows.json``, a model's ``config.json`` and TOML files)."""
+
+    robot: str
+    history: int
+    stride: int
+    horizon: int
+    contact_horizon: int
+    inputs: list[str]
+    targets: list[str]
+    action: str
+    contact: str | None
+    control_frame: bool
+    val_fraction: float
+    split_seed: int
+    stats_max_windows: int
+    extras: dict[str, Any]
 
 
 @dataclass(frozen=True)
@@ -98,15 +118,24 @@ class WindowSpec:
                 out += layout.element_names([n])
         return out
 
-    def to_dict(self) -> dict[str, Any]:
+    def raw_fields(self) -> list[str]:
+        """The layout fields a window needs, in layout order: inputs, targets and, for a control
+        frame, the base pose (the columns of a window store's base array)."""
+        layout = self.layout
+        names = list(dict.fromkeys((*self.inputs, *self.targets)))
+        if self.control_frame and layout.base_pose:
+            names += [n for n in layout.base_pose if n not in names]
+        return [n for n in layout.names if n in names]
+
+    def to_dict(self) -> WindowSpecDict:
         """Plain data (for config.json and model cards)."""
         d = asdict(self)
         for k in ("inputs", "targets"):
             d[k] = list(d[k])
-        return d
+        return cast(WindowSpecDict, d)
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> WindowSpec:
+    def from_dict(cls, d: Mapping[str, Any]) -> WindowSpec:
         """Inverse of :meth:`to_dict` (checks the result)."""
         known = {f for f in cls.__dataclass_fields__}
         unknown = sorted(set(d) - known)
