@@ -132,3 +132,18 @@ def test_sigint_exits_cleanly_and_resume_finishes_with_the_same_weights(trained:
 
     assert digest(tmp_path / "m") == digest(tmp_path / "straight")
     assert json.loads((tmp_path / "m" / "trot" / mid / "training.json").read_text())["sessions"] == 2
+
+
+@pytest.mark.filterwarnings("ignore:.*truncated or damaged MCAP")
+def test_a_failed_train_leaves_no_partial_window_store(tmp_path: Path) -> None:
+    ds = _dataset(tmp_path / "ds")
+    manifest = json.loads((ds / "manifest.json").read_text())
+    damaged = ds / manifest["episodes"][1]["mcap"]  # the store build has copied episode 0 when it reads this
+    damaged.write_bytes(damaged.read_bytes()[: damaged.stat().st_size // 2])
+    out = tmp_path / "models"
+    r = runner.invoke(app, ["train", str(ds), "--preset", "trot", "--out", str(out), *FAST])
+    assert r.exit_code == 1 and "Traceback" not in r.output
+    assert r.output.strip().splitlines()[-1] == "error: episode 1 has 0 ticks, expected 300"
+    cache = out / ".windows"
+    assert cache.is_dir() and list(cache.iterdir()) == []  # no store, complete or partial
+    assert not list(out.glob("trot/*")) and not list(out.glob("trot/.*"))  # training never started

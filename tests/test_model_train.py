@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+from collections.abc import Callable, Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -76,7 +77,19 @@ def test_same_data_recipe_and_seed_give_identical_weights(tmp_path: Path, store:
     assert Trainer(store, tiny_recipe(), 0, root=tmp_path, name="tiny").run().already_trained
 
 
-def test_sigint_saves_a_checkpoint_and_resume_matches(tmp_path: Path, store: WindowStore, registry: Path) -> None:
+@pytest.fixture
+def sigint_handler() -> Iterator[Callable[..., object]]:
+    """Python's own SIGINT handler, installed whatever this process inherited (a shell script's
+    background job or ``nohup`` starts with SIGINT ignored), and the inherited one put back after."""
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, inherited)
+
+
+def test_sigint_saves_a_checkpoint_and_resume_matches(tmp_path: Path, store: WindowStore, registry: Path,
+                                                      sigint_handler: Callable[..., object]) -> None:
     trainer = Trainer(store, tiny_recipe(), 0, root=tmp_path, name="tiny")
 
     def interrupt(kind: str, info: dict) -> None:
@@ -87,13 +100,36 @@ def test_sigint_saves_a_checkpoint_and_resume_matches(tmp_path: Path, store: Win
         trainer.run(on_event=interrupt)
     state = load_state(trainer.work_dir / "checkpoint")
     assert state is not None and (state["state"]["epoch"], state["state"]["step"]) == (1, 3)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler restored
+    assert signal.getsignal(signal.SIGINT) is sigint_handler  # the handler found is back
     with pytest.raises(OscError, match="pass --resume"):
         Trainer(store, tiny_recipe(), 0, root=tmp_path, name="tiny").run()
     result = Trainer(store, tiny_recipe(), 0, root=tmp_path, name="tiny").run(resume=True)
     assert result.resumed
     assert weights_hash(result.path) == weights_hash(_entry(registry, 0).path)
     assert json.loads((result.path / "training.json").read_text())["sessions"] == 2
+
+
+def _record_signal(signum: int, frame: object) -> None:
+    """A handler of the test's own, to tell it from every other."""
+
+
+@pytest.mark.parametrize("found", [signal.SIG_IGN, signal.SIG_DFL, _record_signal], ids=["ignored", "default", "own"])
+def test_training_puts_back_the_signal_handlers_it_found(tmp_path: Path, store: WindowStore, found: object) -> None:
+    during: dict[int, object] = {}
+
+    def look(kind: str, info: dict) -> None:
+        if kind == "step":
+            during.update({s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)})
+
+    inherited = {s: signal.signal(s, found) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        Trainer(store, tiny_recipe(epochs=1), 0, root=tmp_path, name="tiny").run(on_event=look)
+        after = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    finally:
+        for s, h in inherited.items():
+            signal.signal(s, h)
+    assert all(h is not found for h in during.values())  # training catches both while it runs
+    assert after == {signal.SIGINT: found, signal.SIGTERM: found}
 
 
 KILL_SCRIPT = """

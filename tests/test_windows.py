@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 from oscdata.errors import OscError
 from oscdata.layout import ARM, QUADRUPED, Episode
 from oscdata.layout.synthetic import random_episode
-from oscdata.windows import WindowStore, build_store, preset
+from oscdata.windows import Split, WindowStore, build_store, preset
 from oscdata.windows.index import valid_anchors
 
 
@@ -118,7 +118,7 @@ def test_constant_columns_do_not_make_nan(tmp_path: Path) -> None:
     for e in eps:
         e.data["goal_pos"][:, 2] = 0.02
     store = _store(tmp_path, preset("reach"), [Episode(ARM, e.data) for e in eps])
-    b = store.gather(store.split("train"))
+    b = store.gather(store.split(Split.TRAIN))
     assert np.isfinite(b.x).all() and np.isfinite(b.y).all()
     assert "goal_pos.z" in store.info["stats"]["constant_columns"]
     np.testing.assert_allclose(b.x[..., store.info["input_features"].index("goal_pos.z")], 0.0, atol=1e-6)
@@ -132,3 +132,35 @@ def test_split_is_by_episode_and_stats_from_train_only(tmp_path: Path) -> None:
     assert not tr & va and len(va) == 3 and tr | va == set(range(10))
     means = np.mean(np.concatenate([eps[i].data["joint_pos"] for i in sorted(tr)]), axis=0)
     np.testing.assert_allclose(store.x_mean[:7], means, rtol=1e-4, atol=1e-4)
+
+
+def _episodes_then(episodes: list[Episode], failure: BaseException):
+    """The episodes, then ``failure`` raised where the next one would be read (a damaged file, Ctrl-C)."""
+    yield from episodes
+    raise failure
+
+
+@pytest.mark.parametrize("failure", [OscError("episode 2: damaged file"), KeyboardInterrupt()],
+                         ids=["bad episode", "interrupted"])
+def test_a_failed_build_leaves_nothing_behind(tmp_path: Path, failure: BaseException) -> None:
+    spec = preset("reach")
+    eps = [random_episode(ARM, 20, seed=i) for i in range(3)]
+    with pytest.raises(type(failure)):
+        build_store(_episodes_then(eps[:2], failure), [20] * 3, spec, tmp_path / "w",
+                    dataset={"name": "t", "content_hash": "x"})
+    assert list(tmp_path.iterdir()) == []  # neither the store nor its .w.partial sibling
+
+
+def test_a_failed_rebuild_keeps_the_complete_store(tmp_path: Path) -> None:
+    spec = preset("reach")
+    eps = [random_episode(ARM, 20, seed=i) for i in range(3)]
+    before = _store(tmp_path, spec, eps)
+    files = {p.name: p.read_bytes() for p in before.root.iterdir()}
+    short = [*eps[:2], random_episode(ARM, 15, seed=9)]
+    with pytest.raises(OscError, match="episode 2 has 15 ticks, expected 20"):
+        build_store(iter(short), [20] * 3, spec, tmp_path / "w", dataset={"name": "t", "content_hash": "x"})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["w"]
+    assert {p.name: p.read_bytes() for p in (tmp_path / "w").iterdir()} == files
+    with pytest.raises(OscError, match="got more episodes than the 2 expected"):
+        build_store(iter(eps), [20] * 2, spec, tmp_path / "v", dataset={"name": "t", "content_hash": "x"})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["w"]
