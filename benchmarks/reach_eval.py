@@ -9,8 +9,8 @@ kept; the report says which. Each kept model is then deployed open loop to the s
 random goals (deployment seed ``--seed``), and the simulated final error, success within 3 cm,
 joint position / velocity limit checks and the first-step jump are reported.
 
-    python benchmarks/reach_eval.py --dataset /work/main/datasets/reach-2000 --models /work/main/models \
-        --seeds 0 1 2 3 --paper-latents 2 3 --goals 100 --out /tmp/reach_eval/results.json
+    python benchmarks/reach_eval.py --dataset datasets/reach-2000 --models models \
+        --seeds 0 1 2 3 --paper-latents 2 3 --goals 100 --out reach_eval/results.json
 """
 
 from __future__ import annotations

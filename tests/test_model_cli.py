@@ -9,10 +9,12 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 import typer
+from oscdata.cli import common
 from oscdata.cli import models as models_cli
 from oscdata.cli import train as train_cli
 from typer.testing import CliRunner
@@ -29,6 +31,16 @@ app.add_typer(models_cli.app, name="models")
 runner = CliRunner()
 
 FAST = ["--epochs", "2", "--samples-per-epoch", "128", "--batch-size", "64", "--threads", "1"]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def wide_console() -> Iterator[None]:
+    """Tables rendered 200 columns wide, whatever terminal or ``COLUMNS`` the test process inherited (rich
+    reads both, and a narrow one wraps the cells the tests look for)."""
+    with pytest.MonkeyPatch.context() as mp:
+        for c in (common.console, common.err_console):
+            mp.setattr(c, "_width", 200)
+        yield
 
 
 def _dataset(root: Path, layout=QUADRUPED, n: int = 3, length: int = 300) -> Path:
