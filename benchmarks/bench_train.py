@@ -34,7 +34,7 @@ import torch
 
 from oscdata.model import Trainer, preset
 from oscdata.model.optimise import build_model, deterministic, train_step
-from oscdata.windows import WindowStore
+from oscdata.windows import Split, WindowStore
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_windows import synthetic_store  # noqa: E402
@@ -71,7 +71,7 @@ def run_prebuilt(store_dir: Path, steps: int) -> dict[str, float]:
     recipe = _recipe(steps)
     t = recipe.train
     rng = np.random.default_rng(0)
-    train = store.split("train")
+    train = store.split(Split.TRAIN)
     batches = []
     for _ in range(min(steps, 40)):
         b = store.gather(np.sort(rng.choice(train, t.batch_size, replace=False)))

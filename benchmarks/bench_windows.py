@@ -25,7 +25,7 @@ import numpy as np
 
 from oscdata.layout import QUADRUPED
 from oscdata.layout.synthetic import random_episode
-from oscdata.windows import WindowStore, build_store, preset
+from oscdata.windows import Split, WindowStore, build_store, preset
 
 TARGET_RATIO = 0.5
 EPISODE_TICKS = 72_000
@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     t0 = time.perf_counter()
     store = synthetic_store(args.ticks, args.workdir)
     t_store = time.perf_counter() - t0
-    train = store.split("train")
+    train = store.split(Split.TRAIN)
     rng = np.random.default_rng(0)
     t0 = time.perf_counter()
     first = store.gather(np.sort(rng.choice(train, args.batch, replace=False)))

@@ -7,10 +7,11 @@ and published by :mod:`.publish`.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from ..errors import OscError
 from ..io.atomic import write_json_atomic, write_text_atomic
@@ -87,10 +88,14 @@ def resolve(path_or_id: str | Path, root: str | Path = "models") -> ModelEntry:
     return matches[0]
 
 
-def set_drive(path_or_id: str | Path, drive: DriveSlot | None, root: str | Path = "models") -> ModelEntry:
-    """Fill (or clear) a model's ``drive`` slot in ``config.json`` and re-render its card."""
+def set_drive(path_or_id: str | Path, drive: Mapping[str, object] | None, root: str | Path = "models") -> ModelEntry:
+    """Fill (or clear) a model's ``drive`` slot in ``config.json`` and re-render its card.
+
+    ``drive`` is plain data with :class:`.files.DriveSlot`'s keys (e.g. ``DriveAnalysis.to_dict()``);
+    the card schema checks it before anything is written.
+    """
     entry = resolve(path_or_id, root)
-    config: ModelConfigJSON = {**entry.config, "drive": drive}
+    config: ModelConfigJSON = {**entry.config, "drive": None if drive is None else cast(DriveSlot, dict(drive))}
     card = render_model_card(config, entry.training)
     write_json_atomic(entry.path / CONFIG, config)
     write_text_atomic(entry.path / CARD, card)

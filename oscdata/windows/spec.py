@@ -183,5 +183,5 @@ def load_spec(text: str) -> WindowSpec:
         raw = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise OscError(f"{path}: not valid TOML ({exc})") from None
-    base = preset(raw.pop("preset")).to_dict() if "preset" in raw else {}
+    base: Mapping[str, Any] = preset(raw.pop("preset")).to_dict() if "preset" in raw else {}
     return WindowSpec.from_dict({**base, **raw})
