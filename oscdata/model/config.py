@@ -6,6 +6,7 @@ import hashlib
 import json
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields, replace
+from enum import Enum, StrEnum
 from typing import Any, TypedDict, cast
 
 from ..errors import OscError
@@ -14,6 +15,18 @@ from ..windows import preset as window_preset
 
 #: Length of a model id in hex digits.
 ID_LENGTH = 12
+
+
+class Activation(StrEnum):
+    """The nonlinearity between the layers of the encoder, decoder and predictor MLPs."""
+
+    ELU = "elu"
+    RELU = "relu"
+    TANH = "tanh"
+    SILU = "silu"
+
+
+ACTIVATIONS = tuple(a.value for a in Activation)
 
 
 class ModelConfigDict(TypedDict):
@@ -64,7 +77,7 @@ class ModelConfig:
     decoder_hidden: tuple[int, ...]
     #: hidden sizes of the performance predictor g_pp(z); ``None`` trains without one
     predictor_hidden: tuple[int, ...] | None
-    activation: str = "elu"
+    activation: Activation = Activation.ELU
 
     def validate(self) -> None:
         """A clear error for impossible sizes."""
@@ -76,9 +89,6 @@ class ModelConfig:
                 raise OscError(f"model: {name} must be positive integers, got {list(sizes)}")
         if self.activation not in ACTIVATIONS:
             raise OscError(f"model: unknown activation {self.activation!r}; choose {', '.join(ACTIVATIONS)}")
-
-
-ACTIVATIONS = ("elu", "relu", "tanh", "silu")
 
 
 @dataclass(frozen=True)
@@ -151,6 +161,8 @@ class Recipe:
             for k in ("encoder_hidden", "decoder_hidden", "predictor_hidden"):
                 if model.get(k) is not None:
                     model[k] = tuple(model[k])
+            if model.get("activation") in ACTIVATIONS:  # anything else is reported by validate()
+                model["activation"] = Activation(model["activation"])
             recipe = cls(preset=d["preset"], window=WindowSpec.from_dict(d["window"]),
                          model=ModelConfig(**_known(ModelConfig, model)),
                          train=TrainConfig(**_known(TrainConfig, d["train"])), extras=dict(d.get("extras", {})))
@@ -180,6 +192,8 @@ def _known(cls: type, d: Mapping[str, Any]) -> Mapping[str, Any]:
 
 
 def _plain(v: Any) -> Any:
+    if isinstance(v, Enum):
+        return v.value
     if isinstance(v, dict):
         return {k: _plain(x) for k, x in v.items()}
     if isinstance(v, list | tuple):

@@ -11,9 +11,10 @@ from torch import nn
 
 from ..errors import OscError
 from ..windows import WindowSpec
-from .config import ModelConfig
+from .config import Activation, ModelConfig
 
-_ACT: dict[str, type[nn.Module]] = {"elu": nn.ELU, "relu": nn.ReLU, "tanh": nn.Tanh, "silu": nn.SiLU}
+_ACT: dict[Activation, type[nn.Module]] = {Activation.ELU: nn.ELU, Activation.RELU: nn.ReLU,
+                                           Activation.TANH: nn.Tanh, Activation.SILU: nn.SiLU}
 
 
 class ModelDimsDict(TypedDict):
@@ -59,7 +60,7 @@ class ModelDims:
         return cast(ModelDimsDict, asdict(self))
 
 
-def mlp(sizes: list[int], activation: str) -> nn.Sequential:
+def mlp(sizes: list[int], activation: Activation) -> nn.Sequential:
     """Linear layers of ``sizes`` with ``activation`` between them (none after the last)."""
     layers: list[nn.Module] = []
     for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
