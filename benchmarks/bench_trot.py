@@ -26,10 +26,11 @@ from pathlib import Path
 import numpy as np
 import pybullet as pb
 
+from oscdata.jobs.generate import generate_trot_dataset
 from oscdata.layout import QUADRUPED
+from oscdata.sim.a1_model import MOTOR_JOINTS, STAND_JOINTS, TORQUE_LIMITS
 from oscdata.sim.commands import command_schedule
-from oscdata.sim.generate import generate_trot_dataset
-from oscdata.sim.quadruped import MOTOR_JOINTS, STAND_JOINTS, TORQUE_LIMITS, QuadrupedSim, QuadrupedSimConfig
+from oscdata.sim.quadruped import QuadrupedSim, QuadrupedSimConfig
 from oscdata.sim.trot_expert import TrotExpert
 from oscdata.sim.trot_rollout import TrotConfig, simulate_trot_episode
 

@@ -23,7 +23,8 @@ from typing import Any
 
 import torch
 
-from oscdata.control.reaching import ReachDeployConfig, deploy_reach
+from oscdata.control.reaching import ReachDeployConfig
+from oscdata.jobs.reach import deploy_reach
 from oscdata.model import load, preset, train_dataset
 from oscdata.sim.arm import JointReachEnv
 from oscdata.sim.arm_ik import forward_kinematics

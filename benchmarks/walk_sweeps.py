@@ -3,7 +3,7 @@
     python benchmarks/walk_sweeps.py MODEL [--root models] [--injection lock|dim] [--tracking wbc|joint]
         [--walk-s 60] [--sweep-s 20] [--runs-dir DIR] [--json OUT.json] [--dataset DIR]
 
-Checks (:mod:`oscdata.control.walking_sweeps`): 60 s at v_x = 0.3 m/s without a fall and within
+Checks (:mod:`oscdata.jobs.sweeps`): 60 s at v_x = 0.3 m/s without a fall and within
 30 % of the command, the secondary latent dimension lagging the drive by 90° ± 25°, mean
 swing-foot height strictly increasing over amplitudes 0.5–1.25× natural, step frequency within
 15 % of 1/T over periods 0.8–1.2× natural, and a halt (< 0.05 m/s, no fall) when the amplitude
@@ -17,8 +17,9 @@ import json
 from pathlib import Path
 from typing import Any
 
-from oscdata.control.walking import ensure_drive, walking_config, with_tracking
-from oscdata.control.walking_sweeps import walking_sweeps
+from oscdata.jobs.drive import ensure_drive
+from oscdata.jobs.sweeps import walking_sweeps
+from oscdata.jobs.walk import walking_config, with_tracking
 
 
 def _fmt(v: Any) -> str:

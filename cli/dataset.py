@@ -7,10 +7,10 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from oscdata.control.runlog import is_run_dir, sub_runs, summarise_run, summarise_runs
 from oscdata.errors import OscError
 from oscdata.io.convert import convert_dataset
 from oscdata.io.dataset import Dataset
+from oscdata.io.runlog import is_run_dir, sub_runs, summarise_run, summarise_runs
 from oscdata.io.validate import validate_dataset
 
 from .common import console, err_console, handle_errors, progress_bar

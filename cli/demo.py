@@ -7,13 +7,9 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from oscdata.control.reaching import deploy_reach
-from oscdata.control.walking import deploy_trot, walking_config
 from oscdata.io.validate import validate_dataset
-from oscdata.model import load
-from oscdata.model.config import preset
-from oscdata.model.train import train_dataset
-from oscdata.sim.generate import generate_reach_dataset, generate_trot_dataset
+from oscdata.jobs import demo as stages
+from oscdata.jobs.generate import generate_reach_dataset, generate_trot_dataset
 
 from .common import console, handle_errors
 from .generate import generation_progress, print_summary
@@ -33,47 +29,45 @@ def demo(
     to end, not the paper-scale results (see the README for those commands).
     """
     out.mkdir(parents=True, exist_ok=True)
-    trot_dir, reach_dir, models = out / f"trot-{minutes:g}min", out / f"reach-{trajectories}", out / "models"
+    paths = stages.DemoPaths(out, minutes, trajectories)
     ticks = round(minutes * 60 * 400)
     console.rule("1/6  trot dataset (A1, pybullet, 400 Hz)")
-    with generation_progress("simulating", ticks, "ticks", ticks, 400) as advance:
-        generate_trot_dataset(trot_dir, minutes=minutes, seed=seed, workers=workers, overwrite=True,
-                              progress=advance)
-    print_summary(trot_dir)
+    with generation_progress("simulating", ticks, "ticks", ticks, 400) as (simulated, written):
+        generate_trot_dataset(paths.trot, minutes=minutes, seed=seed, workers=workers, overwrite=True,
+                              progress=simulated, write_progress=written)
+    print_summary(paths.trot)
     console.rule("2/6  reach dataset (Panda, robosuite, 20 Hz)")
-    with generation_progress("simulating", trajectories, "trajectories", None, None) as advance:
-        generate_reach_dataset(reach_dir, trajectories=trajectories, seed=seed, workers=workers, overwrite=True,
-                               progress=advance)
-    print_summary(reach_dir)
+    with generation_progress("simulating", trajectories, "trajectories", None, None) as (simulated, written):
+        generate_reach_dataset(paths.reach, trajectories=trajectories, seed=seed, workers=workers, overwrite=True,
+                               progress=simulated, write_progress=written)
+    print_summary(paths.reach)
     console.rule("3/6  validate (manifest + hash, MCAP CRCs, LeRobot invariants)")
-    for d in (trot_dir, reach_dir):
+    for d in (paths.trot, paths.reach):
         problems = validate_dataset(d)
         console.print(f"{d}: " + ("[green]valid[/]" if not problems else f"[red]{len(problems)} problem(s)[/]"))
         if problems:
             raise typer.Exit(1)
     console.rule("4/6  train small β-VAEs")
     with console.status("training the trot model"):
-        trot = train_dataset(trot_dir, preset("trot").with_overrides(epochs=16, samples_per_epoch=20_000), seed,
-                             root=models, fresh=True)
+        trot = stages.train_trot(paths, seed)
     with console.status("training the reach model"):
-        reach = train_dataset(reach_dir, preset("reach").with_overrides(epochs=40), seed, root=models, fresh=True)
+        reach = stages.train_reach(paths, seed)
     table = Table("model", "id", "held-out metrics")
     for name, res in (("trot", trot), ("reach", reach)):
         table.add_row(name, res.model_id, ", ".join(f"{k}={v:.4g}" for k, v in sorted(res.metrics.items())
                                                     if k in ("joint_angle_nmse", "contact_accuracy",
                                                              "goal_error_median_m", "val_loss")))
     console.print(table)
-    console.rule("5/6  walk by injecting the drive into the trot latent (4 s at 0.3 m/s)")
+    console.rule(f"5/6  walk by injecting the drive into the trot latent ({stages.WALK_S:g} s at 0.3 m/s)")
     with console.status("walking"):
-        run, path = deploy_trot(trot.path, out / "runs" / "trot", walking_config(seconds=4.0, seed=seed),
-                                dataset=trot_dir)
+        run, path = stages.walk(paths, trot.path, seed)
     m = run.metrics
     console.print(f"run log {path}: fell={m.get('fell')}, mean forward speed "
                   f"{m.get('mean_forward_speed_mps', float('nan')):.3f} m/s", highlight=False)
-    console.rule("6/6  reach 3 goals with the Eq. 9 latent rotation")
+    console.rule(f"6/6  reach {stages.REACH_GOALS} goals with the Eq. 9 latent rotation")
     with console.status("reaching"):
-        summary = deploy_reach(load(reach.path), n_goals=3, seed=seed, out=out / "runs" / "reach")
+        summary = stages.reach(paths, reach.path, seed)
     console.print(f"reach: success {summary['success_rate']:.0%} within {summary['success_radius_m'] * 100:.0f} cm, "
                   f"median final error {summary['final_error_m']['median'] * 100:.1f} cm", highlight=False)
-    console.print(f"\nNext: [bold]osc dataset info {trot_dir}[/], [bold]osc models list --root {models}[/], "
+    console.print(f"\nNext: [bold]osc dataset info {paths.trot}[/], [bold]osc models list --root {paths.models}[/], "
                   f"[bold]osc replay {path} --model {trot.path}[/]")

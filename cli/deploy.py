@@ -8,8 +8,10 @@ from typing import Any
 import typer
 from rich.table import Table
 
+from oscdata.control.injection import Injection
 from oscdata.control.schedules import parse_push
-from oscdata.control.walking import deploy_trot, walking_config, with_tracking
+from oscdata.control.tracking import TrackingMode
+from oscdata.jobs.walk import deploy_trot, walking_config, with_tracking
 from oscdata.model import resolve
 
 from .common import console, err_console, handle_errors, progress_bar
@@ -41,11 +43,12 @@ def trot(
                                                       "time from the start of latent control)"),
     push_direction: str = typer.Option("y", "--push-direction",
                                        help="x, -x, y (the robot's left), -y or degrees from the heading"),
-    injection: str = typer.Option("lock", "--injection",
-                                  help="lock: drive dimension plus the gait component of the others locked to "
-                                       "the drive's phase; dim: the drive dimension only"),
-    tracking: str = typer.Option("wbc", "--tracking", help="wbc: stance force QP + swing joint PD; joint: joint PD "
-                                                          "with decoded torques as feed-forward"),
+    injection: Injection = typer.Option(Injection.LOCK, "--injection",
+                                        help="lock: drive dimension plus the gait component of the others locked "
+                                             "to the drive's phase; dim: the drive dimension only"),
+    tracking: TrackingMode = typer.Option(TrackingMode.WBC, "--tracking",
+                                          help="wbc: stance force QP + swing joint PD; joint: joint PD with decoded "
+                                               "torques as feed-forward"),
     warmup: float = typer.Option(2.0, "--warmup", help="seconds of expert trotting before latent control"),
     seed: int = typer.Option(0, "--seed", help="seed of the initial heading"),
     dataset: Path | None = typer.Option(None, "--dataset", help="dataset for the drive analysis when the model has "

@@ -53,7 +53,8 @@ def reach(
     kp: float = typer.Option(300.0, "--kp", help="joint position controller stiffness"),
 ) -> None:
     # robosuite and torch load here, not at import, so the rest of the CLI starts fast
-    from oscdata.control.reaching import ReachDeployConfig, deploy_reach
+    from oscdata.control.reaching import ReachDeployConfig
+    from oscdata.jobs.reach import deploy_reach
     from oscdata.model import load
     from oscdata.sim.arm import JointReachConfig
 

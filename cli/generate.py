@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -18,7 +18,8 @@ from rich.progress import (
 )
 
 from oscdata.io.dataset import Dataset
-from oscdata.sim.generate import generate_reach_dataset, generate_trot_dataset
+from oscdata.jobs.generate import generate_reach_dataset, generate_trot_dataset
+from oscdata.progress import Progress as ProgressFn
 
 from .common import RateColumn, console, err_console, handle_errors
 
@@ -27,8 +28,8 @@ app = typer.Typer(help="Simulate robot datasets.", no_args_is_help=True)
 
 @contextmanager
 def generation_progress(label: str, total: int, unit: str, frames_total: int | None,
-                         sim_rate_hz: float | None) -> Iterator[Callable[[str, int], None]]:
-    """Two bars: simulation (episodes or ticks, with real-time factor) and the final write."""
+                         sim_rate_hz: float | None) -> Iterator[tuple[ProgressFn, ProgressFn]]:
+    """Two bars, one callback each: simulation (episodes or ticks, with real-time factor) and the final write."""
     cols = [TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
             TextColumn("{task.fields[unit]}"), TaskProgressColumn()]
     if sim_rate_hz:
@@ -38,18 +39,19 @@ def generation_progress(label: str, total: int, unit: str, frames_total: int | N
         # bars appear with the first unit of work, so an input error is not preceded by an empty bar
         sim = commit = None
 
-        def advance(event: str, n: int) -> None:
-            nonlocal sim, commit
-            if event in ("frames", "episodes", "resumed"):
-                if sim is None:
-                    sim = prog.add_task(label, total=total, unit=unit, sim=True)
-                prog.advance(sim, n)
-            elif event == "commit":
-                if commit is None:
-                    commit = prog.add_task("writing mcap + lerobot", total=frames_total, unit="frames")
-                prog.advance(commit, n)
+        def simulated(n: int) -> None:
+            nonlocal sim
+            if sim is None:
+                sim = prog.add_task(label, total=total, unit=unit, sim=True)
+            prog.advance(sim, n)
 
-        yield advance
+        def written(n: int) -> None:
+            nonlocal commit
+            if commit is None:
+                commit = prog.add_task("writing mcap + lerobot", total=frames_total, unit="frames")
+            prog.advance(commit, n)
+
+        yield simulated, written
 
 
 def print_summary(path: Path) -> None:
@@ -78,9 +80,9 @@ def trot(
     """A1 trotting in pybullet under random base-twist commands; interrupted runs resume."""
     out = out or Path("datasets") / f"trot-{minutes:g}min"
     ticks = round(minutes * 60 * 400)
-    with generation_progress("simulating", ticks, "ticks", ticks, 400) as advance:
+    with generation_progress("simulating", ticks, "ticks", ticks, 400) as (simulated, written):
         path = generate_trot_dataset(out, minutes=minutes, seed=seed, workers=workers, formats=formats,
-                                     overwrite=overwrite, progress=advance)
+                                     overwrite=overwrite, progress=simulated, write_progress=written)
     print_summary(path)
 
 
@@ -96,7 +98,7 @@ def reach(
 ) -> None:
     """Franka Panda expert reaches to table-top goals in robosuite at 20 Hz; interrupted runs resume."""
     out = out or Path("datasets") / f"reach-{trajectories}"
-    with generation_progress("simulating", trajectories, "trajectories", None, None) as advance:
+    with generation_progress("simulating", trajectories, "trajectories", None, None) as (simulated, written):
         path = generate_reach_dataset(out, trajectories=trajectories, seed=seed, workers=workers, formats=formats,
-                                      overwrite=overwrite, progress=advance)
+                                      overwrite=overwrite, progress=simulated, write_progress=written)
     print_summary(path)

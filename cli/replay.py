@@ -6,8 +6,8 @@ from pathlib import Path
 
 import typer
 
-from oscdata.control.replay import LATENT_TABLE, REPLAY_MCAP
-from oscdata.control.replay import replay as replay_log
+from oscdata.jobs.replay import LATENT_TABLE, REPLAY_MCAP
+from oscdata.jobs.replay import replay as replay_log
 
 from .common import console, handle_errors, progress_bar
 

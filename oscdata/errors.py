@@ -8,7 +8,9 @@ as attributes, so callers and tests can read them without parsing the message.
 
 from __future__ import annotations
 
+from enum import Enum
 from pathlib import Path
+from typing import TypeVar
 
 
 def _where(path: str | Path | None) -> str:
@@ -66,3 +68,14 @@ class ConfigError(OscError):
     def __init__(self, name: str, value: object, expected: str) -> None:
         self.name, self.value, self.expected = name, value, expected
         super().__init__(f"{name} must be {expected}, got {value!r}")
+
+
+E = TypeVar("E", bound=Enum)
+
+
+def choice(enum: type[E], value: object, name: str) -> E:
+    """``value`` as a member of ``enum`` (a member or its value), or a :class:`ConfigError` naming the choices."""
+    try:
+        return enum(value)
+    except ValueError:
+        raise ConfigError(name, value, " or ".join(str(m.value) for m in enum)) from None

@@ -8,6 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from oscdata.analysis.quality import reach_quality
 from oscdata.errors import OscError
 from oscdata.layout import ARM
 from oscdata.sim.arm import GOAL_SITE, ReachConfig, ReachEnv
@@ -16,7 +17,6 @@ from oscdata.sim.reach_expert import ExpertConfig, ReachExpert, min_jerk
 from oscdata.sim.reach_rollout import (
     generate_reach_episodes,
     iter_reach_episodes,
-    reach_quality,
     shard_indices,
     simulate_reach_episode,
     trajectory_seed,
@@ -234,9 +234,9 @@ def test_shards_partition_indices() -> None:
 
 
 def test_generate_in_process_with_progress(env: ReachEnv, episodes: list) -> None:
-    calls: list[tuple[int, int]] = []
-    got = list(generate_reach_episodes(6, 0, env=env, indices=[4, 1], progress=lambda d, t: calls.append((d, t))))
-    assert calls == [(1, 2), (2, 2)]
+    calls: list[int] = []
+    got = list(generate_reach_episodes(6, 0, env=env, indices=[4, 1], progress=calls.append))
+    assert calls == [1, 1]
     assert got[0].equals(episodes[4]) and got[1].equals(episodes[1])
     assert [g.meta["trajectory_index"] for g in got] == [4, 1]
 

@@ -13,19 +13,12 @@ import typer
 from oscdata.cli import deploy_reach
 from typer.testing import CliRunner
 
-from oscdata.control.reaching import (
-    DRIVE_DIMS,
-    ReachDeployConfig,
-    ReachPlanner,
-    deployment_seed,
-    run_reach,
-    sample_tasks,
-    task_for_goal,
-)
-from oscdata.control.reaching import deploy_reach as deploy
-from oscdata.control.runlog import read_run
+from oscdata.control.reaching import DRIVE_DIMS, ReachDeployConfig, ReachPlanner
 from oscdata.drive.reaching import reaching_drive
 from oscdata.errors import OscError
+from oscdata.io.runlog import read_run
+from oscdata.jobs.reach import deploy_reach as deploy
+from oscdata.jobs.reach import deployment_seed, run_reach, sample_tasks, task_for_goal
 from oscdata.layout import ARM
 from oscdata.model import LoadedModel, Trainer, load, preset
 from oscdata.sim.arm import PANDA_VELOCITY_LIMITS, JointReachEnv

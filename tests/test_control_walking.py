@@ -14,25 +14,21 @@ import typer
 from oscdata.cli.deploy import app as deploy_app
 from typer.testing import CliRunner
 
-from oscdata.control.runlog import read_run
+from oscdata.analysis.gait import step_frequency, touchdowns
+from oscdata.analysis.motion import toe_heights
+from oscdata.control.injection import GaitComponent, phase_features
 from oscdata.control.schedules import Push, parse_direction, parse_push, parse_schedule
-from oscdata.control.walking import (
-    deploy_trot,
-    initial_phase,
-    step_frequency,
-    toe_heights,
-    touchdowns,
-    walking_config,
-    with_tracking,
-)
-from oscdata.control.walking_lock import GaitComponent
-from oscdata.control.walking_wbc import JointPD, PlanReader, PlanWBC, TrackingConfig
+from oscdata.control.tracking import JointPD, PlanReader, PlanWBC, TrackingConfig
+from oscdata.control.walking import initial_phase
 from oscdata.drive import DriveAnalysis
 from oscdata.errors import OscError
 from oscdata.io.dataset import write_dataset
+from oscdata.io.runlog import read_run
+from oscdata.jobs.walk import deploy_trot, walking_config, with_tracking
 from oscdata.layout import QUADRUPED, Episode
 from oscdata.model import load, preset, train_dataset
-from oscdata.sim.quadruped import ROBOT_MASS, TOE_RADIUS, QuadrupedSim
+from oscdata.sim.a1_model import ROBOT_MASS, TOE_RADIUS
+from oscdata.sim.quadruped import QuadrupedSim
 from oscdata.sim.trot_rollout import TrotConfig, simulate_trot_episode
 
 runner = CliRunner()
@@ -129,7 +125,6 @@ def test_gait_lock_moves_the_cycle_to_the_drive_phase() -> None:
     psi = np.linspace(0, 6 * np.pi, 600)
     coef = rng.normal(size=(6, 5))
     mean = rng.normal(size=5)
-    from oscdata.control.walking_lock import phase_features
 
     z = mean + phase_features(psi, 3) @ coef
     g = GaitComponent.fit(z, psi, harmonics=3)
@@ -149,7 +144,6 @@ def test_gait_lock_about_full_support_shrinks_the_cycle_towards_psi_zero_and_pi(
     rng = np.random.default_rng(1)
     psi = np.linspace(0, 6 * np.pi, 600)
     mean, coef = rng.normal(size=4), rng.normal(size=(6, 4))
-    from oscdata.control.walking_lock import phase_features
 
     z = mean + phase_features(psi, 3) @ coef
     g = GaitComponent.fit(z, psi, harmonics=3)

@@ -8,22 +8,22 @@ import math
 import numpy as np
 import pytest
 
+from oscdata.analysis.quality import trot_quality
 from oscdata.errors import OscError
+from oscdata.jobs.push import push_recovery_suite, push_recovery_test
 from oscdata.layout import QUADRUPED, Episode
 from oscdata.layout.synthetic import random_episode
-from oscdata.sim.commands import CommandConfig, command_schedule
-from oscdata.sim.quadruped import (
+from oscdata.rotation import quat_to_matrix
+from oscdata.sim.a1_model import (
     ROBOT_MASS,
     STAND_JOINTS,
     TORQUE_LIMITS,
-    JointCommand,
-    QuadrupedSim,
-    QuadrupedSimConfig,
     leg_forward_kinematics,
     leg_inverse_kinematics,
-    quat_to_matrix,
 )
-from oscdata.sim.quadruped_push import push_recovery_suite, push_recovery_test
+from oscdata.sim.commands import CommandConfig, command_schedule
+from oscdata.sim.quadruped import JointCommand, QuadrupedSim, QuadrupedSimConfig
+from oscdata.sim.quadruped_push import PushTrial
 from oscdata.sim.trot_expert import TrotExpert
 from oscdata.sim.trot_rollout import (
     PushScheduleConfig,
@@ -33,7 +33,6 @@ from oscdata.sim.trot_rollout import (
     plan_episodes,
     shard_plans,
     simulate_trot_episode,
-    trot_quality,
 )
 
 SIM_FIELDS = set(QUADRUPED.names) - {"joint_torque", "cmd_twist", "gait_phase"}
@@ -392,7 +391,7 @@ def test_quality_leaves_out_cycles_after_command_changes() -> None:
 
 
 def test_push_recovery_standing() -> None:
-    r = push_recovery_test(60.0, direction=1, speed=0.0, duration_s=0.1, observe_s=2.0)
+    r = push_recovery_test(PushTrial(60.0, direction=1, speed=0.0, duration_s=0.1, observe_s=2.0))
     assert not r.fell
     assert r.peak_vy_dev > 0.2  # the push did shove the robot
     assert r.recovery_s <= 1.0
@@ -401,7 +400,8 @@ def test_push_recovery_standing() -> None:
 
 @pytest.mark.slow
 def test_push_recovery_both_ways_standing_and_walking() -> None:
-    results = push_recovery_suite(60.0, 0.1, speeds=(0.0, 0.3), phases=(0.0, 0.25, 0.5, 0.75), observe_s=2.0)
+    results = push_recovery_suite(PushTrial(60.0, duration_s=0.1, observe_s=2.0), speeds=(0.0, 0.3),
+                                  phases=(0.0, 0.25, 0.5, 0.75))
     assert len(results) == 16
     for r in results:
         assert not r.fell, r

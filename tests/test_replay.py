@@ -14,13 +14,13 @@ import typer
 from oscdata.cli.replay import replay as replay_command
 from typer.testing import CliRunner
 
-from oscdata.control.replay import read_log, replay, replay_episode
-from oscdata.control.runlog import read_run
-from oscdata.control.walking import deploy_trot, walking_config
 from oscdata.drive import DriveAnalysis
 from oscdata.errors import OscError
 from oscdata.io.dataset import write_dataset
 from oscdata.io.mcap_reader import read_columns
+from oscdata.io.runlog import read_run
+from oscdata.jobs.replay import read_log, replay, replay_episode
+from oscdata.jobs.walk import deploy_trot, walking_config
 from oscdata.layout import ARM, QUADRUPED
 from oscdata.layout.synthetic import random_episode
 from oscdata.model import load, preset, set_drive, train_dataset

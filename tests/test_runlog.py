@@ -10,8 +10,8 @@ import pytest
 from oscdata.cli.main import app
 from typer.testing import CliRunner
 
-from oscdata.control.runlog import LatentLog, is_run_dir, read_run, sub_runs, summarise_run, write_run
 from oscdata.errors import OscError
+from oscdata.io.runlog import LatentLog, is_run_dir, read_run, sub_runs, summarise_run, write_run
 from oscdata.layout import QUADRUPED
 from oscdata.layout.synthetic import random_episode
 

@@ -30,44 +30,37 @@ action paired with every goal state in training; ``action="mean"`` feeds the tra
 Limits: commanded speeds are planned below ``speed_fraction`` of the Panda's velocity limits, and
 the simulated joint positions and speeds are checked against the limits at every physics step.
 
-The run log (:func:`oscdata.control.runlog.write_run`) holds the arm topics, the decoder action
-on ``/action`` and ``/latent`` per planning step k = 0..T: μ and log σ² of the *measured* state
-at tick k (encoded afterwards; open loop, they are not fed back), z as decoded (R(k)), drive
-dimensions [0, 1] with their values, the Eq. 9 phase φ_k, stance counter 0.
+Deployments to sampled goals, their run logs and metrics are :mod:`oscdata.jobs.reach`'s.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
-from pathlib import Path
-from typing import Any
+from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 import torch
 
-from .. import __version__
 from ..drive.reaching import reaching_drive
-from ..errors import OscError
-from ..io.atomic import write_json_atomic
+from ..errors import ConfigError, OscError, choice
 from ..layout.arm import ARM
-from ..layout.episode import Episode
 from ..model import LoadedModel
-from ..sim.arm import PANDA_VELOCITY_LIMITS, JointReachConfig, JointReachEnv
+from ..sim.arm import PANDA_VELOCITY_LIMITS
 from ..sim.arm_ik import PandaKinematics, default_kinematics
 from ..windows import WindowFeaturizer
-from .runlog import METRICS, LatentLog, write_run
 
 #: The latent dimensions Eq. 9 drives.
 DRIVE_DIMS = (0, 1)
-#: Decoder action choices (see the module docstring).
-ACTIONS = ("rest", "mean")
-#: Spawn-key head of deployment seeds: ``SeedSequence(seed, spawn_key=(DEPLOY_STREAM, i))`` never
-#: equals a dataset trajectory's ``SeedSequence(seed, spawn_key=(i,))``, so evaluation goals are not
-#: the training goals.
-DEPLOY_STREAM = 0xDE9
-_STATE_FIELDS = [f for f in ARM.fields if f.name != "action"]
+
+
+class DecoderAction(StrEnum):
+    """The action the decoder is conditioned on while reaching (see the module docstring)."""
+
+    #: the raw action 0, the expert's at rest (paired with every goal state in training)
+    REST = "rest"
+    #: the training mean (normalised 0)
+    MEAN = "mean"
 
 
 @dataclass(frozen=True)
@@ -79,7 +72,7 @@ class ReachDeployConfig:
     #: Ticks the final target is held before the final error is measured.
     settle_ticks: int = 20
     #: Decoder action: ``rest`` (raw 0) or ``mean`` (training mean).
-    action: str = "rest"
+    action: DecoderAction = DecoderAction.REST
     #: Commanded joint speeds stay at or below this fraction of the velocity limits.
     speed_fraction: float = 0.5
     max_horizon: int = 400
@@ -90,15 +83,15 @@ class ReachDeployConfig:
 
     def __post_init__(self) -> None:
         if self.horizon < 1 or self.max_horizon < self.horizon:
-            raise OscError(f"horizon must be in 1..{self.max_horizon}, got {self.horizon}")
+            raise ConfigError("horizon", self.horizon, f"in 1..{self.max_horizon}")
         if self.settle_ticks < 0:
-            raise OscError(f"settle ticks must be >= 0, got {self.settle_ticks}")
-        if self.action not in ACTIONS:
-            raise OscError(f"decoder action must be one of {', '.join(ACTIONS)}, got {self.action!r}")
+            raise ConfigError("settle ticks", self.settle_ticks, ">= 0")
+        object.__setattr__(self, "action", choice(DecoderAction, self.action, "decoder action"))
         if not 0 < self.speed_fraction <= 1:
-            raise OscError(f"speed fraction must be in (0, 1], got {self.speed_fraction}")
+            raise ConfigError("speed fraction", self.speed_fraction, "in (0, 1]")
         if self.limit_margin < 0 or not self.success_radius > 0:
-            raise OscError("limit margin must be >= 0 and the success radius positive")
+            raise ConfigError("limit margin and success radius", (self.limit_margin, self.success_radius),
+                              "a margin >= 0 and a positive radius")
 
 
 @dataclass
@@ -164,7 +157,7 @@ class ReachPlanner:
         names = loaded.config["features"]["target"]
         self._q_cols = np.array([i for i, n in enumerate(names) if n.split(".", 1)[0] == "joint_pos"])
         stats = loaded.stats
-        raw = np.zeros_like(stats.a_mean) if self.config.action == "rest" else stats.a_mean.copy()
+        raw = np.zeros_like(stats.a_mean) if self.config.action is DecoderAction.REST else stats.a_mean.copy()
         self.action = raw.astype(np.float64)
         self._a_norm = torch.from_numpy(stats.a(raw).reshape(1, -1))
 
@@ -241,208 +234,12 @@ class ReachPlanner:
         )
 
 
-@dataclass(frozen=True)
-class ReachTask:
-    """One deployment: start joint angles and goal position (base frame)."""
+class PlanFollower:
+    """A reach plan's joint targets as an :class:`~oscdata.sim.arm_rollout.ArmController`: after tick k the
+    target of tick k+1 (the last one held), for ``plan.horizon + settle_ticks + 1`` ticks."""
 
-    q_start: np.ndarray
-    goal: np.ndarray
-    index: int = 0
+    def __init__(self, plan: ReachPlan) -> None:
+        self.plan = plan
 
-
-def deployment_seed(seed: int, index: int) -> np.random.SeedSequence:
-    """The seed sequence of deployment ``index`` under ``seed`` (disjoint from dataset trajectory seeds)."""
-    if seed < 0 or index < 0:
-        raise OscError(f"seeds and goal indices must be >= 0, got seed {seed}, index {index}")
-    return np.random.SeedSequence(int(seed), spawn_key=(DEPLOY_STREAM, int(index)))
-
-
-def sample_tasks(env: JointReachEnv, n: int, seed: int) -> list[ReachTask]:
-    """``n`` random reaches: start configuration and goal drawn as the dataset draws them (env's regions)."""
-    if n < 1:
-        raise OscError(f"number of goals must be >= 1, got {n}")
-    tasks = []
-    for i in range(n):
-        gen = np.random.default_rng(deployment_seed(seed, i))
-        q0 = env.sample_start(gen)
-        tasks.append(ReachTask(q0, env.sample_goal(gen), i))
-    return tasks
-
-
-def task_for_goal(env: JointReachEnv, goal: Sequence[float], seed: int) -> ReachTask:
-    """A reach to ``goal`` (base frame, m) from a start configuration drawn with ``seed``."""
-    g = np.asarray(goal, dtype=np.float64)
-    if g.shape != (3,) or not np.isfinite(g).all():
-        raise OscError(f"a goal is 3 finite coordinates x,y,z (m, robot base frame), got {list(goal)}")
-    return ReachTask(env.sample_start(np.random.default_rng(deployment_seed(seed, 0))), g, 0)
-
-
-@dataclass
-class ReachRun:
-    """A simulated deployment: the plan, the robot episode, the latent log and per-goal metrics."""
-
-    plan: ReachPlan
-    episode: Episode
-    latent: LatentLog
-    metrics: dict[str, Any]
-
-
-def run_reach(env: JointReachEnv, planner: ReachPlanner, task: ReachTask) -> ReachRun:
-    """Reset ``env`` to the task, plan from the measured start, track the targets open loop, measure."""
-    c = planner.config
-    env.reset_to(task.q_start, task.goal)
-    plan = planner.plan(env.joint_pos, env.ee_pos, env.goal_pos)
-    horizon = plan.horizon
-    n = horizon + c.settle_ticks + 1
-    buf = {f.name: np.zeros((n, *f.shape), dtype=np.float64 if f.dtype != "bool" else bool) for f in _STATE_FIELDS}
-    speeds = np.zeros(n)
-    speeds[0] = np.linalg.norm(env.read_into(buf, 0))
-    for k in range(1, n):
-        env.step(plan.commands[min(k, horizon)])
-        speeds[k] = np.linalg.norm(env.read_into(buf, k))
-    goal = plan.goal
-    dist = np.linalg.norm(buf["ee_pos"] - goal, axis=1)
-    buf["success"][:, 0] = (dist < c.success_radius) & (speeds < env.config.success_speed)
-    data = dict(buf, action=np.repeat(plan.action[None, :], n, axis=0))
-    steps = slice(0, horizon + 1)
-    mu, log_var = planner.encode(planner.state_rows(buf["joint_pos"][steps], buf["ee_pos"][steps],
-                                                    buf["goal_pos"][steps]))
-    latent = LatentLog(mu=mu, log_var=log_var, z=plan.z, drive_dims=np.array(DRIVE_DIMS, dtype=np.int32),
-                       drive_value=plan.z[:, list(DRIVE_DIMS)], phase=plan.phase,
-                       stance_counter=np.zeros(horizon + 1, dtype=np.int32),
-                       stamps_ns=np.arange(horizon + 1, dtype=np.int64) * ARM.period_ns)
-    final_error = float(dist[-1])
-    peak = env.peak_speed_ratio
-    margin = env.min_limit_margin
-    first = plan.commands[1] - buf["joint_pos"][0]
-    metrics: dict[str, Any] = {
-        "index": task.index,
-        "goal": goal.tolist(),
-        "start_qpos": buf["joint_pos"][0].tolist(),
-        "final_error_m": final_error,
-        "success": bool(final_error < c.success_radius),
-        "success_radius_m": c.success_radius,
-        "final_speed_mps": float(speeds[-1]),
-        "decoded_goal_error_m": plan.decoded_goal_error_m,
-        "ik_goal_error_m": plan.ik_error_m,
-        "horizon": horizon,
-        "requested_horizon": plan.requested_horizon,
-        "settle_ticks": c.settle_ticks,
-        "ticks": n,
-        "joint_limits_respected": bool(margin >= 0.0),
-        "min_joint_limit_margin_rad": margin,
-        "velocity_limits_respected": bool(peak <= 1.0),
-        "peak_speed_ratio": peak,
-        "commanded_speed_ratio": plan.commanded_speed_ratio,
-        "first_target_jump_rad": float(np.max(np.abs(plan.commands[0] - buf["joint_pos"][0]))),
-        "first_step_rad": float(np.max(np.abs(first))),
-        "first_step_speed_ratio": float(np.max(np.abs(first) / ARM.dt / planner.velocity_limits)),
-        "decoded_start_offset_rad": plan.decoded_start_offset_rad,
-        "clipped_ticks": plan.clipped_ticks,
-        "table_contacts": env.table_contacts,
-    }
-    episode = Episode(ARM, data, meta={"task": "open-loop latent reach (Eq. 9)", "goal_index": task.index})
-    return ReachRun(plan, episode, latent, metrics)
-
-
-def _run_info(planner: ReachPlanner, run: ReachRun, env: JointReachEnv) -> dict[str, Any]:
-    p, loaded, env_config = run.plan, planner.loaded, env.config
-    assert isinstance(env_config, JointReachConfig)
-    return {
-        "kind": "reach",
-        "package_version": __version__,
-        "model": {"id": loaded.model_id, "name": loaded.config.get("name"), "path": str(loaded.path),
-                  "latent_dim": planner.latent_dim, "dataset": loaded.config.get("dataset")},
-        "drive": {"equation": "Eq. 9", "dims": list(DRIVE_DIMS),
-                  "note": "with a latent larger than 2, Eq. 9 drives dimensions 0 and 1 and the others move "
-                          "linearly from start to goal"},
-        "config": asdict(planner.config),
-        "controller": {"type": "JOINT_POSITION", "input_type": "absolute", "rate_hz": ARM.rate_hz,
-                       "kp": env_config.joint_kp, "damping_ratio": env_config.joint_damping_ratio,
-                       "ramp": env_config.joint_ramp},
-        "decoder_action": {"mode": planner.config.action, "raw": p.action.tolist()},
-        "z_start": {"mu": p.mu[0].tolist(), "log_var": p.log_var[0].tolist()},
-        "z_goal": {"mu": p.mu[1].tolist(), "log_var": p.log_var[1].tolist()},
-        "q_goal_ik": p.q_goal.tolist(),
-        "decoded_joint_pos": p.decoded_q.tolist(),
-        "commanded_joint_pos": p.commands.tolist(),
-        "velocity_limits_rad_s": planner.velocity_limits.tolist(),
-    }
-
-
-def summarize(per_goal: list[dict[str, Any]]) -> dict[str, Any]:
-    """Aggregate per-goal metrics (success rate, error percentiles, whether every limit held)."""
-    if not per_goal:
-        raise OscError("no deployments to summarise")
-    err = np.array([m["final_error_m"] for m in per_goal])
-    dec = np.array([m["decoded_goal_error_m"] for m in per_goal])
-    horizons = [m["horizon"] for m in per_goal]
-
-    def pct(a: np.ndarray) -> dict[str, float]:
-        return {"median": float(np.median(a)), "mean": float(a.mean()), "p90": float(np.percentile(a, 90)),
-                "max": float(a.max())}
-
-    return {
-        "goals_total": len(per_goal),
-        "success_rate": float(np.mean([m["success"] for m in per_goal])),
-        "success_radius_m": per_goal[0]["success_radius_m"],
-        "final_error_m": pct(err),
-        "decoded_goal_error_m": pct(dec),
-        "joint_limits_respected": all(m["joint_limits_respected"] for m in per_goal),
-        "velocity_limits_respected": all(m["velocity_limits_respected"] for m in per_goal),
-        "min_joint_limit_margin_rad": min(m["min_joint_limit_margin_rad"] for m in per_goal),
-        "peak_speed_ratio": max(m["peak_speed_ratio"] for m in per_goal),
-        "first_target_jump_rad": max(m["first_target_jump_rad"] for m in per_goal),
-        "first_step_speed_ratio": max(m["first_step_speed_ratio"] for m in per_goal),
-        "decoded_start_offset_rad": pct(np.array([m["decoded_start_offset_rad"] for m in per_goal])),
-        "clipped_ticks": sum(m["clipped_ticks"] for m in per_goal),
-        "table_contacts": sum(m["table_contacts"] for m in per_goal),
-        "horizon": {"min": min(horizons), "max": max(horizons), "mean": float(np.mean(horizons))},
-        "goals": per_goal,
-    }
-
-
-def deploy_reach(loaded: LoadedModel, tasks: Sequence[ReachTask] | None = None, *, n_goals: int = 100,
-                 goal: Sequence[float] | None = None, seed: int = 0, out: str | Path | None = None,
-                 config: ReachDeployConfig | None = None, env_config: JointReachConfig | None = None,
-                 env: JointReachEnv | None = None,
-                 progress: Callable[[int], None] | None = None) -> dict[str, Any]:
-    """Deploy ``loaded`` open loop on reach tasks and return the summary metrics.
-
-    The tasks are ``tasks`` if given, else ``goal`` from a seeded start, else ``n_goals`` random
-    reaches under ``seed``. ``env_config`` configures the environment made when ``env`` is not
-    given. With ``out``, one goal writes the run directory ``out`` itself; several write
-    ``out/goal_NNN/`` each plus ``out/metrics.json`` with the summary and the per-goal list.
-    ``progress(1)`` is called after each goal.
-    """
-    planner = ReachPlanner(loaded, config)
-    own = env is None
-    sim = JointReachEnv(env_config or JointReachConfig()) if own else env
-    assert sim is not None
-    extra = {"model_id": loaded.model_id, "latent_dim": planner.latent_dim, "seed": seed,
-             "decoder_action": planner.config.action}
-    out_dir = Path(out) if out is not None else None
-    try:
-        if tasks is None:
-            tasks = [task_for_goal(sim, goal, seed)] if goal is not None else sample_tasks(sim, n_goals, seed)
-        if not tasks:
-            raise OscError("no reach tasks given")
-        single = len(tasks) == 1
-        per_goal = []
-        for task in tasks:
-            run = run_reach(sim, planner, task)
-            per_goal.append(run.metrics)
-            if out_dir is not None:
-                metrics = summarize([run.metrics]) | extra if single else run.metrics
-                rundir = out_dir if single else out_dir / f"goal_{task.index:03d}"
-                write_run(rundir, run.episode, run.latent, metrics, _run_info(planner, run, sim) | {"seed": seed})
-            if progress:
-                progress(1)
-    finally:
-        if own:
-            sim.close()
-    summary = summarize(per_goal) | extra
-    if out_dir is not None and not single:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        write_json_atomic(out_dir / METRICS, summary)
-    return summary
+    def act(self, tick: int, state: dict[str, np.ndarray], speed: float) -> tuple[np.ndarray, bool]:
+        return self.plan.commands[min(tick + 1, self.plan.horizon)], False

@@ -26,44 +26,26 @@ import pybullet_data
 
 from ..errors import OscError
 from ..layout.quadruped import QUADRUPED
+from ..rotation import quat_rows, rpy_of_rows
 from ._quiet import import_pybullet
+from .a1_model import (
+    CALF_LINKS,
+    MOTOR_JOINTS,
+    STAND_JOINTS,
+    TOE_LINKS,
+    TOE_RADIUS,
+    TORQUE_LIMITS,
+    TRUNK_COM_URDF,
+    leg_fk,
+    leg_forward_kinematics,
+)
 
 pb = import_pybullet()
-
-#: Motor joint indices, legs FR FL RR RL, joints hip / thigh / calf.
-MOTOR_JOINTS = (1, 3, 4, 6, 8, 9, 11, 13, 14, 16, 18, 19)
-#: Toe link indices in leg order.
-TOE_LINKS = (5, 10, 15, 20)
-#: Calf link indices: the only links besides the toes allowed to touch the ground.
-CALF_LINKS = (4, 9, 14, 19)
-TOE_RADIUS = 0.02
-#: Torque limits from the URDF (N*m) in joint order.
-TORQUE_LIMITS = (20.0, 55.0, 55.0) * 4
-#: Joint position limits from the URDF (rad).
-JOINT_LOWER = (-0.802851455917, -1.0471975512, -2.69653369433) * 4
-JOINT_UPPER = (0.802851455917, 4.18879020479, -0.916297857297) * 4
-#: Hip joint positions in the URDF trunk frame, leg order.
-HIP_URDF = ((0.183, -0.047, 0.0), (0.183, 0.047, 0.0), (-0.183, -0.047, 0.0), (-0.183, 0.047, 0.0))
-#: Trunk centre of mass in the URDF trunk frame (the base frame origin).
-TRUNK_COM_URDF = (0.012731, 0.002186, 0.000515)
-HIP_OFFSET = 0.08505
-THIGH_LENGTH = 0.2
-CALF_LENGTH = 0.2
-#: +1 for left legs, -1 for right legs (sign of the hip offset along y).
-LEG_SIDE = (-1.0, 1.0, -1.0, 1.0)
-#: Nominal standing joint angles (hip, thigh, calf) per leg.
-STAND_JOINTS = (0.0, 0.8, -1.6) * 4
-#: Whole-robot mass from the URDF (kg).
-ROBOT_MASS = 12.458
-#: Hip joint positions in the base frame (origin at the trunk CoM).
-HIP_BASE = tuple(tuple(h - c for h, c in zip(hip, TRUNK_COM_URDF, strict=True)) for hip in HIP_URDF)
 
 _TOE_INDEX = {link: i for i, link in enumerate(TOE_LINKS)}
 _ALLOWED_GROUND_LINKS = frozenset(TOE_LINKS + CALF_LINKS)
 _N_JOINTS = len(MOTOR_JOINTS)
 _LOWEST_LIMIT = min(TORQUE_LIMITS)
-_L1, _L2, _L3 = HIP_OFFSET, THIGH_LENGTH, CALF_LENGTH
-_sin, _cos, _atan2, _sqrt, _acos = math.sin, math.cos, math.atan2, math.sqrt, math.acos
 
 
 @dataclass(frozen=True)
@@ -110,100 +92,6 @@ class JointCommand:
     tau_ff: list[float]
 
 
-# kinematics ----------------------------------------------------------------------------------
-
-
-def leg_fk(leg: int, q0: float, q1: float, q2: float) -> tuple[tuple[float, float, float], tuple[float, ...]]:
-    """Toe position of ``leg`` in the base frame and its Jacobian (row-major 3x3, d p_i / d q_j)."""
-    hx, hy, hz = HIP_BASE[leg]
-    y = LEG_SIDE[leg] * _L1
-    s0, c0 = _sin(q0), _cos(q0)
-    s1, c1 = _sin(q1), _cos(q1)
-    s12, c12 = _sin(q1 + q2), _cos(q1 + q2)
-    x = -_L2 * s1 - _L3 * s12
-    z = -_L2 * c1 - _L3 * c12
-    pos = (hx + x, hy + y * c0 - z * s0, hz + y * s0 + z * c0)
-    # d(x, z)/dq1 = (z, -x), d(x, z)/dq2 = (-l3 c12, l3 s12), rotated by the hip roll q0
-    dz2 = _L3 * s12
-    jac = (0.0, z, -_L3 * c12, -y * s0 - z * c0, x * s0, -dz2 * s0, y * c0 - z * s0, -x * c0, dz2 * c0)
-    return pos, jac
-
-
-def leg_ik(leg: int, px: float, py: float, pz: float) -> tuple[float, float, float]:
-    """Joint angles of ``leg`` that put its toe at ``(px, py, pz)`` (base frame), knee bent back.
-
-    Targets out of reach are pulled onto the reachable shell, so the result is always finite.
-    """
-    hx, hy, hz = HIP_BASE[leg]
-    dx, dy, dz = px - hx, py - hy, pz - hz
-    y = LEG_SIDE[leg] * _L1
-    r_yz2 = max(dy * dy + dz * dz, _L1 * _L1 + 1e-6)
-    z = -_sqrt(r_yz2 - _L1 * _L1)
-    q0 = _atan2(dz, dy) - _atan2(z, y)
-    q0 = (q0 + math.pi) % (2.0 * math.pi) - math.pi
-    reach2 = min(max(dx * dx + z * z, 0.0025), (_L2 + _L3 - 1e-4) ** 2)
-    cos_knee = (reach2 - _L2 * _L2 - _L3 * _L3) / (2.0 * _L2 * _L3)
-    q2 = -_acos(min(1.0, max(-1.0, cos_knee)))
-    a = _L2 + _L3 * _cos(q2)
-    b = _L3 * _sin(q2)
-    q1 = _atan2(-dx, -z) - _atan2(b, a)
-    return q0, q1, q2
-
-
-def solve3(m: tuple[float, ...], vx: float, vy: float, vz: float) -> tuple[float, float, float]:
-    """Solve the 3x3 system ``m @ x = v`` (``m`` row-major); zeros when ``m`` is singular."""
-    a, b, c, d, e, f, g, h, i = m
-    co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g
-    det = a * co0 + b * co1 + c * co2
-    if abs(det) < 1e-9:
-        return 0.0, 0.0, 0.0
-    inv = 1.0 / det
-    return (
-        (co0 * vx + (c * h - b * i) * vy + (b * f - c * e) * vz) * inv,
-        (co1 * vx + (a * i - c * g) * vy + (c * d - a * f) * vz) * inv,
-        (co2 * vx + (b * g - a * h) * vy + (a * e - b * d) * vz) * inv,
-    )
-
-
-def leg_forward_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Toe positions (4, 3, base frame) and Jacobians (4, 3, 3) for joint angles ``q`` (4, 3)."""
-    q = np.asarray(q, dtype=float).reshape(4, 3)
-    out = [leg_fk(i, *q[i]) for i in range(4)]
-    return np.array([o[0] for o in out]), np.array([o[1] for o in out]).reshape(4, 3, 3)
-
-
-def leg_inverse_kinematics(pos: np.ndarray) -> np.ndarray:
-    """Joint angles (4, 3) that put the toes at ``pos`` (4, 3, base frame)."""
-    pos = np.asarray(pos, dtype=float).reshape(4, 3)
-    return np.array([leg_ik(i, *pos[i]) for i in range(4)])
-
-
-def quat_to_matrix(q: tuple[float, ...] | list[float] | np.ndarray) -> np.ndarray:
-    """Rotation matrix (3x3) of a unit quaternion xyzw."""
-    return np.array(_quat_rows(*q)).reshape(3, 3)
-
-
-def _quat_rows(x: float, y: float, z: float, w: float) -> tuple[float, ...]:
-    return (
-        1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-        2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-        2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
-    )  # fmt: skip
-
-
-def roll_pitch_yaw(rot: np.ndarray | tuple[float, ...]) -> tuple[float, float, float]:
-    """Roll, pitch, yaw (ZYX Euler angles) of a rotation given as 3x3 or row-major 9 values."""
-    r = np.asarray(rot, dtype=float).ravel()
-    return _rpy(tuple(r))
-
-
-def _rpy(r: tuple[float, ...]) -> tuple[float, float, float]:
-    return _atan2(r[7], r[8]), math.asin(max(-1.0, min(1.0, -r[6]))), _atan2(r[3], r[0])
-
-
-# state ---------------------------------------------------------------------------------------
-
-
 class TickState:
     """Everything sensed at one control tick, as plain floats.
 
@@ -247,7 +135,7 @@ class TickState:
 
     def rpy(self) -> tuple[float, float, float]:
         """Roll, pitch, yaw of the trunk (ZYX)."""
-        return _rpy(self.rot)
+        return rpy_of_rows(self.rot)
 
     def layout_dict(self) -> dict[str, np.ndarray]:
         """The state as QUADRUPED layout fields (all but ``joint_torque``, ``cmd_twist`` and
@@ -345,7 +233,7 @@ class QuadrupedSim:
             raise OscError(f"reset needs {_N_JOINTS} joint positions, got {len(joint_pos)}")
         if base_quat is None:
             base_quat = (0.0, 0.0, math.sin(base_yaw / 2), math.cos(base_yaw / 2))
-        rot = quat_to_matrix(base_quat)
+        rot = np.array(quat_rows(*base_quat)).reshape(3, 3)
         if base_height is None:
             feet, _ = leg_forward_kinematics(np.asarray(joint_pos, dtype=float))
             base_height = TOE_RADIUS - float((feet @ rot.T)[:, 2].min())
@@ -452,7 +340,7 @@ class QuadrupedSim:
             aw * bz + ax * by - ay * bx + az * bw,
             aw * bw - ax * bx - ay * by - az * bz,
         )
-        r = _quat_rows(*quat)
+        r = quat_rows(*quat)
         lx, ly, lz = lin
         wx, wy, wz = ang
         # world -> base is R^T

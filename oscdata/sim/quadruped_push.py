@@ -1,157 +1,86 @@
-"""Push-recovery test of the trot expert: a lateral shove while trotting, and how fast it settles.
+"""Push trials of the trot expert: trot, shove the base sideways at a chosen gait phase, keep watching.
 
-The robot trots under a constant command (in place or walking forward), is pushed sideways at the
-base centre of mass at a chosen gait phase, and is watched for a few seconds. Lateral velocity
-(heading frame) and roll are "in band" within ``vy_band`` / ``roll_band`` of their means over the
-second before the push (which absorbs the gait's own sway); the recovery time of each is the time
-from the start of the push until it is in band for good.
+The robot trots under a constant command (in place or walking forward, ramping up over the first
+0.5 s), is pushed along its left or right at the base centre of mass when the expert's clock
+reaches ``push_phase`` after ``settle_s``, and is simulated for ``observe_s`` more. The trial's
+episode is what :func:`oscdata.analysis.push.push_recovery` measures.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
-import numpy as np
-
-from ..errors import OscError
-from .quadruped import QuadrupedSim, QuadrupedSimConfig
-from .trot_expert import TrotExpert, TrotExpertConfig
+from ..errors import ConfigError
+from ..layout import Episode
+from .quadruped import QuadrupedSim, QuadrupedSimConfig, TickState
+from .quadruped_rollout import PushForce, rollout
+from .trot_expert import ExpertController, TrotExpert, TrotExpertConfig
 
 
 @dataclass(frozen=True)
-class PushResult:
-    """Outcome of one push: recovery times (s, from push onset; ``inf`` if never back in band)."""
+class PushTrial:
+    """One push: ``force_n`` along the robot's left (``direction=1``) or right (``-1``) for
+    ``duration_s``, at gait phase ``push_phase`` once ``settle_s`` have passed, while trotting at
+    forward ``speed`` (m/s); then ``observe_s`` of watching."""
 
-    force_n: float
-    direction: int
-    duration_s: float
-    speed: float
-    push_phase: float
-    fell: bool
-    fall_reason: str | None
-    recovery_s: float
-    vy_recovery_s: float
-    roll_recovery_s: float
-    peak_vy_dev: float
-    peak_roll_dev: float
-    pre_vy_envelope: float
-    pre_roll_envelope: float
-    vy_band: float
-    roll_band: float
+    force_n: float = 60.0
+    direction: int = 1
+    speed: float = 0.0
+    duration_s: float = 0.1
+    push_phase: float = 0.0
+    settle_s: float = 3.0
+    observe_s: float = 3.0
 
-    def to_dict(self) -> dict[str, object]:
-        """JSON-able form (infinities as ``None``)."""
-        return {k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in asdict(self).items()}
+    def __post_init__(self) -> None:
+        if self.direction not in (1, -1):
+            raise ConfigError("push direction", self.direction, "1 (left) or -1 (right)")
+        if self.settle_s < 1.5:
+            raise ConfigError("settle_s", self.settle_s, ">= 1.5 s (one second of baseline after ramping up)")
+        if not self.observe_s > 0:
+            raise ConfigError("observe_s", self.observe_s, "> 0 s")
 
 
-def _recovery(dev: np.ndarray, band: float, dt: float) -> float:
-    outside = np.flatnonzero(np.abs(dev) > band)
-    if len(outside) == 0:
-        return 0.0
-    if outside[-1] == len(dev) - 1:
-        return math.inf
-    return (outside[-1] + 1) * dt
+class _PhasePush:
+    """The trial's push: the first tick after the settling time at which the expert's clock reaches the phase."""
+
+    def __init__(self, trial: PushTrial, expert: TrotExpert, settle_ticks: int) -> None:
+        self.trial, self.expert, self.settle = trial, expert, settle_ticks
+        self.step_phase = expert.dt / expert.config.period_s
+        self.tick: int | None = None
+
+    def __call__(self, tick: int, state: TickState) -> PushForce | None:
+        t = self.trial
+        if self.tick is not None or tick < self.settle:
+            return None
+        if (self.expert.phase - t.push_phase) % 1.0 >= self.step_phase - 1e-12:
+            return None
+        _, _, yaw = state.rpy()
+        self.tick = tick
+        # the robot's left in the world, horizontal
+        f = t.force_n * t.direction
+        return (-math.sin(yaw) * f, math.cos(yaw) * f, 0.0), t.duration_s
 
 
-def push_recovery_test(
-    force_n: float = 60.0,
-    direction: int = 1,
-    speed: float = 0.0,
-    duration_s: float = 0.1,
-    push_phase: float = 0.0,
-    settle_s: float = 3.0,
-    observe_s: float = 3.0,
-    vy_band: float = 0.1,
-    roll_band: float = 0.1,
-    sim_config: QuadrupedSimConfig | None = None,
-    expert_config: TrotExpertConfig | None = None,
-) -> PushResult:
-    """Trot at forward ``speed`` (m/s) for ``settle_s``, push with ``force_n`` along the robot's
-    left (``direction=1``) or right (``-1``) for ``duration_s`` starting at gait phase
-    ``push_phase``, then observe for ``observe_s`` and report the recovery."""
-    if direction not in (1, -1):
-        raise OscError(f"push direction must be 1 (left) or -1 (right), got {direction}")
-    if settle_s < 1.5 or observe_s <= 0:
-        raise OscError("settle_s must be >= 1.5 s (one second of baseline after ramping up), observe_s > 0")
+def simulate_push_trial(trial: PushTrial, sim_config: QuadrupedSimConfig | None = None,
+                        expert_config: TrotExpertConfig | None = None) -> tuple[Episode, int | None]:
+    """Run the trial; returns its episode (it ends early on a fall, with ``meta['fell']``) and the
+    tick the push started at (None if the robot fell before it)."""
     sim = QuadrupedSim(sim_config)
     rate = sim.config.rate_hz
-    dt = 1.0 / rate
     try:
         expert = TrotExpert(expert_config, rate)
-        state = sim.sense()
-        expert.reset(state)
-        ramp = round(0.5 * rate)
-        settle = round(settle_s * rate)
-        observe = round(observe_s * rate)
-        vy: list[float] = []
-        roll: list[float] = []
-        push_tick: int | None = None
-        step_phase = dt / expert.config.period_s
-        k = 0
-        while push_tick is None or k < push_tick + observe:
-            reason = sim.fall_reason(state)
-            if reason is not None:
-                return _result(force_n, direction, duration_s, speed, push_phase, reason, vy_band, roll_band)
-            if push_tick is None and k >= settle and (expert.phase - push_phase) % 1.0 < step_phase - 1e-12:
-                _, _, yaw = state.rpy()
-                # the robot's left in the world, horizontal
-                sim.push((-math.sin(yaw) * force_n * direction, math.cos(yaw) * force_n * direction, 0.0), duration_s)
-                push_tick = k
-            cmd = (speed * min(1.0, k / ramp), 0.0, 0.0)
-            sim.step(expert.act(state, cmd))
-            r, _, yaw = state.rpy()
-            vw = state.lin_w
-            vy.append(-math.sin(yaw) * vw[0] + math.cos(yaw) * vw[1])
-            roll.append(r)
-            state = sim.sense()
-            k += 1
+        expert.reset(sim.sense())
+        settle, observe, ramp = round(trial.settle_s * rate), round(trial.observe_s * rate), round(0.5 * rate)
+        push = _PhasePush(trial, expert, settle)
+        # the push comes within one gait period after the settling time
+        ticks = settle + math.ceil(expert.config.period_s * rate) + 1 + observe
+        commands = [(trial.speed * min(1.0, k / ramp), 0.0, 0.0) for k in range(ticks)]
+        run = rollout(sim, ExpertController(expert), ticks, commands, pushes=push,
+                      stop=lambda k: push.tick is not None and k >= push.tick + observe)
     finally:
         sim.close()
-    vy_a, roll_a = np.array(vy), np.array(roll)
-    pre = slice(push_tick - rate, push_tick)
-    vy_dev = vy_a[push_tick:] - vy_a[pre].mean()
-    roll_dev = roll_a[push_tick:] - roll_a[pre].mean()
-    vy_rec = _recovery(vy_dev, vy_band, dt)
-    roll_rec = _recovery(roll_dev, roll_band, dt)
-    return PushResult(
-        force_n=force_n,
-        direction=direction,
-        duration_s=duration_s,
-        speed=speed,
-        push_phase=push_phase,
-        fell=False,
-        fall_reason=None,
-        recovery_s=max(vy_rec, roll_rec),
-        vy_recovery_s=vy_rec,
-        roll_recovery_s=roll_rec,
-        peak_vy_dev=float(np.abs(vy_dev).max()),
-        peak_roll_dev=float(np.abs(roll_dev).max()),
-        pre_vy_envelope=float(np.abs(vy_a[pre] - vy_a[pre].mean()).max()),
-        pre_roll_envelope=float(np.abs(roll_a[pre] - roll_a[pre].mean()).max()),
-        vy_band=vy_band,
-        roll_band=roll_band,
-    )
-
-
-def _result(force_n: float, direction: int, duration_s: float, speed: float, phase: float, reason: str,
-            vy_band: float, roll_band: float) -> PushResult:
-    inf = math.inf
-    return PushResult(force_n, direction, duration_s, speed, phase, True, reason, inf, inf, inf, inf, inf,
-                      inf, inf, vy_band, roll_band)
-
-
-def push_recovery_suite(
-    force_n: float = 60.0,
-    duration_s: float = 0.1,
-    speeds: tuple[float, ...] = (0.0, 0.3),
-    phases: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75),
-    **kwargs: object,
-) -> list[PushResult]:
-    """The push test in both directions at every speed and push phase."""
-    return [
-        push_recovery_test(force_n, d, speed=v, duration_s=duration_s, push_phase=p, **kwargs)  # type: ignore[arg-type]
-        for v in speeds
-        for d in (1, -1)
-        for p in phases
-    ]
+    meta = {"fell": run.fell, "fall_tick": run.fall_tick, "fall_reason": run.fall_reason, "push_tick": push.tick,
+            "trial": {"force_n": trial.force_n, "direction": trial.direction, "speed": trial.speed,
+                      "duration_s": trial.duration_s, "push_phase": trial.push_phase}}
+    return run.episode(task="push-recovery trial of the trot expert", meta=meta), push.tick

@@ -9,7 +9,7 @@ deterministic whatever ran on it before.
 from __future__ import annotations
 
 import multiprocessing
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
@@ -18,14 +18,13 @@ import numpy as np
 from ..errors import OscError
 from ..layout.arm import ARM
 from ..layout.episode import Episode
+from ..progress import Progress
 from .arm import ReachConfig, ReachEnv
+from .arm_rollout import rollout as arm_rollout
 from .reach_expert import ExpertConfig, ReachExpert
 
 #: At most 5 s per episode at 20 Hz.
 MAX_TICKS = 100
-
-ProgressFn = Callable[[int, int], None]
-"""Progress callback ``(done, total)``."""
 
 
 @dataclass(frozen=True)
@@ -66,7 +65,20 @@ def _as_generator(rng: np.random.Generator | np.random.SeedSequence | int) -> np
     return np.random.default_rng(rng)
 
 
-_STATE_FIELDS = [f for f in ARM.fields if f.name != "action"]
+class _ExpertUntilSettled:
+    """The reach expert as an :class:`~oscdata.sim.arm_rollout.ArmController`, stopping once the arm has
+    rested at the goal for ``hold_ticks`` after the planned motion."""
+
+    def __init__(self, env: ReachEnv, expert: ReachExpert, goal: np.ndarray, rollout: RolloutConfig) -> None:
+        self.env, self.expert, self.goal, self.cfg = env, expert, goal, rollout
+        self.held = 0
+
+    def act(self, tick: int, state: dict[str, np.ndarray], speed: float) -> tuple[np.ndarray, bool]:
+        c = self.cfg
+        err = float(np.linalg.norm(state["ee_pos"][tick] - self.goal))
+        settled = tick >= self.expert.duration_ticks and err < c.settle_radius and speed < c.settle_speed
+        self.held = self.held + 1 if settled else 0
+        return self.expert.act(tick, self.env.setpoint), self.held >= c.hold_ticks
 
 
 def simulate_reach_episode(
@@ -93,25 +105,10 @@ def simulate_reach_episode(
     goal = env.goal_pos
     start_q = env.joint_pos
     expert.plan(start, goal, gen)
-    n = roll.max_ticks
-    buf = {f.name: np.zeros((n, *f.shape), dtype=np.float64 if f.dtype != "bool" else bool) for f in _STATE_FIELDS}
-    actions = np.zeros((n, 3))
-    plan_ticks = expert.duration_ticks
-    held = 0
-    speed = 0.0
-    k = 0
-    for k in range(n):
-        vel = env.read_into(buf, k)
-        speed = float(np.linalg.norm(vel))
-        err = float(np.linalg.norm(buf["ee_pos"][k] - goal))
-        held = held + 1 if (k >= plan_ticks and err < roll.settle_radius and speed < roll.settle_speed) else 0
-        actions[k] = expert.act(k, env.setpoint)
-        if held >= roll.hold_ticks or k == n - 1:
-            break
-        env.step(actions[k])
-    length = k + 1
-    data = {name: arr[:length] for name, arr in buf.items()}
-    data["action"] = actions[:length]
+    run = arm_rollout(env, _ExpertUntilSettled(env, expert, goal, roll), roll.max_ticks)
+    data = run.data()
+    length = run.ticks
+    speed = float(run.speeds[length - 1])
     ee = data["ee_pos"]
     dist = float(np.linalg.norm(goal - start))
     path = float(np.linalg.norm(np.diff(ee, axis=0), axis=1).sum())
@@ -183,12 +180,12 @@ def generate_reach_episodes(
     expert_config: ExpertConfig | None = None,
     rollout: RolloutConfig | None = None,
     indices: Sequence[int] | None = None,
-    progress: ProgressFn | None = None,
+    progress: Progress | None = None,
     env: ReachEnv | None = None,
 ) -> Iterator[Episode]:
     """Yield the dataset's episodes in trajectory-index order, computed on ``workers`` processes.
 
-    ``indices`` selects a subset (default ``range(n_trajectories)``); ``progress(done, total)`` is
+    ``indices`` selects a subset (default ``range(n_trajectories)``); ``progress(1)`` is
     called after each episode. With ``workers == 1`` the episodes run in this process (on ``env``
     if given). The episodes are identical for any worker count. Worker processes are spawned, so a
     calling script needs the usual ``if __name__ == "__main__":`` guard.
@@ -203,9 +200,9 @@ def generate_reach_episodes(
     if workers == 1 or total <= 1:
         own = env or ReachEnv(cfg)
         try:
-            for done, ep in enumerate(iter_reach_episodes(own, seed, todo, expert_config, rollout), 1):
+            for ep in iter_reach_episodes(own, seed, todo, expert_config, rollout):
                 if progress:
-                    progress(done, total)
+                    progress(1)
                 yield ep
         finally:
             if env is None:
@@ -218,62 +215,10 @@ def generate_reach_episodes(
         workers, mp_context=ctx, initializer=_init_worker, initargs=(cfg, expert_config, rollout)
     )
     try:
-        for done, ep in enumerate(pool.map(_run_index, [(seed, i) for i in todo], chunksize=chunk), 1):
+        for ep in pool.map(_run_index, [(seed, i) for i in todo], chunksize=chunk):
             if progress:
-                progress(done, total)
+                progress(1)
             yield ep
     finally:
         # a consumer that stops early must not wait for the rest of the dataset
         pool.shutdown(wait=True, cancel_futures=True)
-
-
-# -- quality -----------------------------------------------------------------------------------
-
-
-def reach_quality(episodes: Iterable[Episode | dict[str, object]]) -> dict[str, object]:
-    """Quality metrics over episodes (or their ``meta`` dicts), JSON-able.
-
-    ``success_rate``, ``table_contacts`` (arm–table contacts over all physics steps),
-    ``episodes_with_contact``, ``path_length_ratio`` median / p95 / max, ``final_error_m``
-    percentiles, ``final_speed_mps`` max, ``ticks`` mean / max, and ``nonfinite_episodes``
-    (episodes with NaN or inf in any float field; always 0 for metas, which carry no arrays).
-    """
-    metas: list[dict[str, object]] = []
-    nonfinite = 0
-    for ep in episodes:
-        if isinstance(ep, Episode):
-            metas.append(ep.meta)
-            if not all(np.isfinite(a).all() for a in ep.data.values() if a.dtype.kind == "f"):
-                nonfinite += 1
-        else:
-            metas.append(ep)
-    n = len(metas)
-    if n == 0:
-        raise OscError("reach quality needs at least one episode")
-
-    def col(key: str) -> np.ndarray:
-        try:
-            return np.array([float(m[key]) for m in metas])  # type: ignore[arg-type]
-        except KeyError:
-            raise OscError(f"episode meta lacks {key!r}; not a reach rollout") from None
-
-    err = col("final_error_m")
-    ratio = col("path_length_ratio")
-    contacts = col("table_contacts")
-    ticks = col("ticks")
-    pct = (50, 90, 95, 99)
-    return {
-        "episodes": n,
-        "success_rate": float(np.mean([bool(m["success"]) for m in metas])),
-        "table_contacts": int(contacts.sum()),
-        "episodes_with_contact": int(np.count_nonzero(contacts)),
-        "path_length_ratio": {
-            "median": float(np.median(ratio)),
-            "p95": float(np.percentile(ratio, 95)),
-            "max": float(ratio.max()),
-        },
-        "final_error_m": {f"p{p}": float(np.percentile(err, p)) for p in pct} | {"max": float(err.max())},
-        "final_speed_mps_max": float(col("final_speed_mps").max()),
-        "ticks": {"mean": float(ticks.mean()), "max": int(ticks.max()), "total": int(ticks.sum())},
-        "nonfinite_episodes": nonfinite,
-    }

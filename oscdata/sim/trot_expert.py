@@ -20,48 +20,18 @@ The arithmetic runs on plain floats: it executes at every 400 Hz tick of every d
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
-import quadprog
 
-from ..errors import OscError
-from .quadruped import (
-    JOINT_LOWER,
-    JOINT_UPPER,
-    ROBOT_MASS,
-    STAND_JOINTS,
-    TOE_RADIUS,
-    JointCommand,
-    TickState,
-    leg_fk,
-    leg_ik,
-    solve3,
-)
+from ..errors import ConfigError
+from .a1_model import JOINT_LOWER, JOINT_UPPER, STAND_JOINTS, TOE_RADIUS, leg_fk, leg_ik, solve3
+from .quadruped import JointCommand, TickState
+from .stance_qp import GRAVITY, StanceConfig, StanceQP
 
 #: Gait phase offsets per leg (FR FL RR RL): diagonal pairs move together.
 TROT_OFFSETS = (0.0, 0.5, 0.5, 0.0)
-#: Composite inertia of the A1 at the nominal stance about its centre of mass, base axes (kg m^2),
-#: computed from the URDF link inertias.
-COMPOSITE_INERTIA = (0.1546, 0.0, -0.0104, 0.0, 0.3968, 0.0, -0.0104, 0.0, 0.4176)
-#: Whole-robot centre of mass in the base frame at the nominal stance (m).
-COMPOSITE_COM = (-0.0183, -0.0014, -0.0223)
-_FRICTION_ROWS = ((0, 0, 1), (0, 0, -1), (-1, 0, 1), (1, 0, 1), (0, -1, 1), (0, 1, 1))
-
-
-def stance_matrices(n: int, friction: float) -> tuple[np.ndarray, np.ndarray]:
-    """For ``n`` stance feet: the wrench-map template (identity force rows, ``(6, 3n)``) and the
-    constraint matrix ``C`` (``(3n, 6n)``) of ``C.T f >= b`` (friction pyramid, normal-force bounds)."""
-    cmat = np.zeros((3 * n, 6 * n))
-    for i in range(n):
-        for r, (cx, cy, cz) in enumerate(_FRICTION_ROWS):
-            cmat[3 * i : 3 * i + 3, 6 * i + r] = (cx, cy, cz * (friction if r >= 2 else 1.0))
-    template = np.zeros((6, 3 * n))
-    for i in range(n):
-        template[0:3, 3 * i : 3 * i + 3] = np.eye(3)
-    return template, cmat
-
-
 @dataclass(frozen=True)
 class TrotExpertConfig:
     """Gait, placement, gains and QP settings of the trot expert."""
@@ -80,40 +50,24 @@ class TrotExpertConfig:
     swing_kp: tuple[float, float, float] = (60.0, 60.0, 60.0)
     swing_kd: tuple[float, float, float] = (1.5, 1.5, 1.5)
     stance_kd: tuple[float, float, float] = (0.3, 0.3, 0.3)
-    # base acceleration gains (per unit error; the QP applies mass and inertia)
+    # base acceleration gains (per unit error; the QP applies mass and inertia) beyond the shared ones
     kp_xy: float = 20.0
-    kv_xy: float = 12.0
     #: Bounds of the position reference's lead (m) along and across the heading.
     max_position_error: tuple[float, float] = (0.05, 0.01)
-    kp_z: float = 120.0
-    kd_z: float = 15.0
-    kp_roll_pitch: float = 150.0
-    kd_roll_pitch: float = 15.0
     kp_yaw: float = 40.0
-    kd_yaw: float = 10.0
     max_yaw_error: float = 0.1
-    # QP
-    friction: float = 0.6
-    fz_min: float = 5.0
-    fz_max: float = 180.0
-    #: Weights of the wrench residual: force x, y, z, torque x, y, z.
-    wrench_weights: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 100.0, 100.0, 10.0)
-    force_regularisation: float = 1e-4
     #: Fraction of the stance at its start and at its end over which the normal-force bound ramps.
     force_ramp: float = 0.08
-    mass: float = ROBOT_MASS
-    inertia: tuple[float, ...] = COMPOSITE_INERTIA
-    com_offset: tuple[float, float, float] = COMPOSITE_COM
+    #: Base PD gains shared with the latent tracker, and the stance-force QP.
+    stance: StanceConfig = field(default_factory=StanceConfig)
 
     def __post_init__(self) -> None:
         if self.period_s <= 0:
-            raise OscError(f"gait period must be positive, got {self.period_s}")
+            raise ConfigError("gait period", self.period_s, "positive (s)")
         if not 0.0 < self.duty < 1.0:
-            raise OscError(f"duty factor must be in (0, 1), got {self.duty}")
+            raise ConfigError("duty factor", self.duty, "in (0, 1)")
         if not 0.15 <= self.body_height <= 0.36:
-            raise OscError(f"body height {self.body_height} m is outside the A1's range [0.15, 0.36]")
-        if len(self.inertia) != 9:
-            raise OscError("inertia needs 9 values (row-major 3x3)")
+            raise ConfigError("body height", self.body_height, "inside the A1's range [0.15, 0.36] m")
 
 
 def _smoothstep(s: float) -> tuple[float, float]:
@@ -135,15 +89,13 @@ class TrotExpert:
         self.phase = 0.0
         #: Nominal foot xy per leg in the base frame (below the hip, hip offset included).
         self._nominal_xy = [leg_fk(i, *STAND_JOINTS[3 * i : 3 * i + 3])[0][:2] for i in range(4)]
-        self._weights = np.array(cfg.wrench_weights)
+        self._qp = StanceQP(cfg.stance)
         self._swing_start = [(0.0, 0.0, 0.0)] * 4
         self._was_stance = [True] * 4
         self._pos_ref = (0.0, 0.0)
         self._yaw_ref = 0.0
         self._prev_cmd = (0.0, 0.0, 0.0)
         self._started = False
-        self._constraints: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self._reg: dict[int, np.ndarray] = {}
         #: Ground forces (world, leg-major x, y, z) the stance QP asked for at the last tick.
         self.last_forces = [0.0] * 12
 
@@ -161,46 +113,9 @@ class TrotExpert:
         self._was_stance = [True] * 4
         self._started = True
 
-    # QP --------------------------------------------------------------------------------------
-
-    def _qp_matrices(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """For ``n`` stance feet: the wrench-map template (identity force rows) and the constraint
-        matrix ``C`` of ``C.T f >= b`` (friction pyramid, normal-force bounds)."""
-        cached = self._constraints.get(n)
-        if cached is None:
-            cached = stance_matrices(n, self.config.friction)
-            self._constraints[n] = cached
-            self._reg[n] = self.config.force_regularisation * np.eye(3 * n)
-        return cached
-
-    def _solve_forces(
-        self, arms: list[tuple[float, float, float]], wrench: list[float], fz_max: list[float]
-    ) -> np.ndarray:
-        """Ground forces (n, 3, world) of ``n`` stance feet that best produce ``wrench``.
-
-        ``arms`` are the feet relative to the robot's centre of mass (world axes).
-        """
-        n = len(arms)
-        template, cmat = self._qp_matrices(n)
-        a = template.copy()
-        a[3:] = [
-            [v for rx, ry, rz in arms for v in (0.0, -rz, ry)],
-            [v for rx, ry, rz in arms for v in (rz, 0.0, -rx)],
-            [v for rx, ry, rz in arms for v in (-ry, rx, 0.0)],
-        ]
-        aw = a.T * self._weights
-        g = aw @ a
-        g += self._reg[n]
-        rhs = aw @ np.array(wrench)
-        fz_min = self.config.fz_min
-        bounds = []
-        for hi in fz_max:
-            bounds += (min(fz_min, hi), -hi, 0.0, 0.0, 0.0, 0.0)
-        return quadprog.solve_qp(g, rhs, cmat, np.array(bounds))[0].reshape(n, 3)
-
     # control ---------------------------------------------------------------------------------
 
-    def act(self, s: TickState, cmd: tuple[float, float, float] | list[float] | np.ndarray,
+    def act(self, s: TickState, cmd: Sequence[float] | np.ndarray,
             swing_height: float | None = None) -> JointCommand:
         """The servo command for this tick from the sensed state ``s`` and the commanded twist
         ``cmd`` = (v_x, v_y, w_z) in the heading frame; ``swing_height`` (m) overrides the
@@ -241,9 +156,10 @@ class TrotExpert:
             ex, ey = cy * elon - sy * elat, sy * elon + cy * elat
             rx_, ry_ = px + ex, py + ey
         self._pos_ref = (rx_, ry_)
-        ax = afx + cfg.kv_xy * (vcx - lvx) + cfg.kp_xy * ex
-        ay = afy + cfg.kv_xy * (vcy - lvy) + cfg.kp_xy * ey
-        az = cfg.kp_z * (cfg.body_height - pz) - cfg.kd_z * lvz
+        st = cfg.stance
+        ax = afx + st.kv_xy * (vcx - lvx) + cfg.kp_xy * ex
+        ay = afy + st.kv_xy * (vcy - lvy) + cfg.kp_xy * ey
+        az = st.kp_z * (cfg.body_height - pz) - st.kd_z * lvz
 
         self._yaw_ref += wz * dt
         yaw_err = (self._yaw_ref - yaw + math.pi) % (2.0 * math.pi) - math.pi
@@ -252,19 +168,19 @@ class TrotExpert:
             self._yaw_ref = yaw + yaw_err
         # attitude PD in the heading frame (level trunk, heading yaw_ref), back to the world
         whx, why = cy * wwx + sy * wwy, -sy * wwx + cy * wwy
-        al_x = -cfg.kp_roll_pitch * roll - cfg.kd_roll_pitch * whx
-        al_y = -cfg.kp_roll_pitch * pitch - cfg.kd_roll_pitch * why
-        al_z = cfg.kp_yaw * yaw_err + cfg.kd_yaw * (wz - wwz)
+        al_x = -st.kp_roll_pitch * roll - st.kd_roll_pitch * whx
+        al_y = -st.kp_roll_pitch * pitch - st.kd_roll_pitch * why
+        al_z = cfg.kp_yaw * yaw_err + st.kd_yaw * (wz - wwz)
         awx, awy = cy * al_x - sy * al_y, sy * al_x + cy * al_y
         # torque = R I R^T alpha
         bx = r00 * awx + r10 * awy + r20 * al_z
         by = r01 * awx + r11 * awy + r21 * al_z
         bz = r02 * awx + r12 * awy + r22 * al_z
-        i0, i1, i2, i3, i4, i5, i6, i7, i8 = cfg.inertia
+        i0, i1, i2, i3, i4, i5, i6, i7, i8 = st.inertia
         tx, ty, tz = i0 * bx + i1 * by + i2 * bz, i3 * bx + i4 * by + i5 * bz, i6 * bx + i7 * by + i8 * bz
-        m = cfg.mass
+        m = st.mass
         wrench = [
-            m * ax, m * ay, m * (az + 9.81),
+            m * ax, m * ay, m * (az + GRAVITY),
             r00 * tx + r01 * ty + r02 * tz, r10 * tx + r11 * ty + r12 * tz, r20 * tx + r21 * ty + r22 * tz,
         ]  # fmt: skip
 
@@ -272,7 +188,7 @@ class TrotExpert:
         duty = cfg.duty
         stance = [ph < duty for ph in legs]
         feet = s.feet
-        ox, oy, oz = cfg.com_offset
+        ox, oy, oz = st.com_offset
         feet_w = []
         for i in range(4):
             fx, fy, fz = feet[3 * i], feet[3 * i + 1], feet[3 * i + 2]
@@ -297,10 +213,10 @@ class TrotExpert:
             arms = []
             for i in stance_legs:
                 edge = min(legs[i], duty - legs[i])
-                fz_max.append(cfg.fz_max * max(edge / ramp, 0.05) if edge < ramp else cfg.fz_max)
+                fz_max.append(st.fz_max * max(edge / ramp, 0.05) if edge < ramp else st.fz_max)
                 fw = feet_w[i]
                 arms.append((fw[0] - cwx, fw[1] - cwy, fw[2] - cwz))
-            sol = self._solve_forces(arms, wrench, fz_max).tolist()
+            sol = self._qp.forces(np.array(arms), np.array(wrench), np.array(fz_max)).tolist()
             for i, (gx, gy, gz) in zip(stance_legs, sol, strict=True):
                 forces[3 * i : 3 * i + 3] = (gx, gy, gz)
                 # tau = -J^T R^T f: the leg pushes on the ground with -f
@@ -388,3 +304,25 @@ class TrotExpert:
         self.phase = (self.phase + dt / cfg.period_s) % 1.0
         return JointCommand(q_des=q_des, dq_des=dq_des, kp=kp, kd=kd, tau_ff=tau_ff)
 
+
+
+class ExpertController:
+    """The trot expert as a :class:`~oscdata.sim.quadruped_rollout.QuadrupedController`, with an optional
+    per-tick swing apex height schedule (m; ``None``: the configured height)."""
+
+    def __init__(self, expert: TrotExpert, swing_heights: Sequence[float] | None = None) -> None:
+        self.expert = expert
+        self.swing_heights = swing_heights
+
+    @property
+    def gait_phase(self) -> float:
+        """The expert's clock for the coming tick."""
+        return self.expert.phase
+
+    def act(self, tick: int, state: TickState, command: Sequence[float]) -> JointCommand:
+        """The expert's servo command (see :meth:`TrotExpert.act`)."""
+        lift = None if self.swing_heights is None else self.swing_heights[tick]
+        return self.expert.act(state, command, lift)
+
+    def observe(self, tick: int, row: np.ndarray) -> None:
+        """The expert needs no history."""

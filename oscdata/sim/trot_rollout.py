@@ -10,22 +10,18 @@ resume by skipping the indices already written. A fall ends an episode early and
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Container, Iterator
+from collections.abc import Container, Iterator
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ..errors import OscError
 from ..layout import QUADRUPED, Episode
+from ..progress import Progress
 from .commands import CommandConfig, command_schedule
-from .quadruped import TORQUE_LIMITS, QuadrupedSim, QuadrupedSimConfig
-from .trot_expert import TrotExpert, TrotExpertConfig
-
-#: Called with the number of ticks simulated since the previous call.
-Progress = Callable[[int], None]
-_PROGRESS_EVERY = 400
-_LIMITS = np.array(TORQUE_LIMITS)
+from .quadruped import QuadrupedSim, QuadrupedSimConfig
+from .quadruped_rollout import WorldPushes, rollout
+from .trot_expert import ExpertController, TrotExpert, TrotExpertConfig
 
 
 @dataclass(frozen=True)
@@ -162,67 +158,28 @@ def simulate_trot_episode(
     heading = float(rng.uniform(-math.pi, math.pi)) if cfg.random_heading else 0.0
     schedule = command_schedule(n, rate, rng, cfg.commands)
     pushes = _push_schedule(rng, n, rate, cfg.pushes)
-    push_at = dict(pushes)
 
     sim = QuadrupedSim(cfg.sim)
     try:
         sim.reset(base_yaw=heading)
         expert = TrotExpert(cfg.expert, rate)
-        state = sim.sense()
-        expert.reset(state)
-        zero = (0.0, 0.0, 0.0)
-        for _ in range(round(cfg.warmup_s * rate)):
-            sim.step(expert.act(state, zero))
-            state = sim.sense()
-        # one row per tick; columns follow _COLUMNS
-        rows = np.empty((n, _WIDTH))
-        twist = schedule.twist.tolist()
-        lift = schedule.swing_height.tolist()
-        clipped_ticks = 0
-        fall_tick: int | None = None
-        fall_reason: str | None = None
-        reported = 0
-        for k in range(n):
-            reason = sim.fall_reason(state)
-            if reason is not None:
-                fall_tick, fall_reason = k, reason
-                break
-            push = push_at.get(k)
-            if push is not None:
-                sim.push(push, cfg.pushes.duration_s)
-            phase = expert.phase
-            cmd = twist[k]
-            servo = expert.act(state, cmd, lift[k])
-            push_now = sim.push_force
-            tau, clipped = sim.step(servo)
-            clipped_ticks += clipped
-            s = state
-            rows[k] = (
-                s.q + s.dq + tau + s.feet + s.forces
-                + [*s.gravity, *s.lin_b, *s.ang_b, *s.pos, *s.quat, *s.contact, *cmd, phase, *push_now]
-            )  # fmt: skip
-            state = sim.sense()
-            if progress is not None and k + 1 - reported >= _PROGRESS_EVERY:
-                progress(k + 1 - reported)
-                reported = k + 1
+        expert.reset(sim.sense())
+        warm = round(cfg.warmup_s * rate)
+        rollout(sim, ExpertController(expert), warm, [(0.0, 0.0, 0.0)] * warm, record=False)
+        run = rollout(sim, ExpertController(expert, schedule.swing_height.tolist()), n, schedule.twist.tolist(),
+                      pushes=WorldPushes({t: (f, cfg.pushes.duration_s) for t, f in pushes}), progress=progress)
     finally:
         sim.close()
-    length = n if fall_tick is None else fall_tick
-    if progress is not None and length > reported:
-        progress(length - reported)
-    rows = rows[:length]
-    data = {name: rows[:, sl].reshape(length, *QUADRUPED.field(name).shape) for name, sl in _COLUMNS.items()}
-    data["contact"] = data["contact"] > 0.5
-    torque = np.abs(data["joint_torque"]) / _LIMITS if length else np.zeros((0, 12))
+    length = run.ticks
     meta: dict[str, object] = {
         "seed": int(seed),
         "index": index,
         "requested_ticks": n,
-        "fell": fall_tick is not None,
-        "fall_tick": fall_tick,
-        "fall_reason": fall_reason,
-        "clipped_ticks": int(clipped_ticks),
-        "max_torque_ratio": float(torque.max()) if length else 0.0,
+        "fell": run.fell,
+        "fall_tick": run.fall_tick,
+        "fall_reason": run.fall_reason,
+        "clipped_ticks": int(run.clipped_ticks),
+        "max_torque_ratio": run.peak_torque_ratio,
         "initial_heading": heading,
         "command_segments": [
             {"tick": t, "twist": list(target)}
@@ -231,23 +188,7 @@ def simulate_trot_episode(
         ],
         "pushes": [{"tick": t, "force": list(f), "duration_s": cfg.pushes.duration_s} for t, f in pushes if t < length],
     }
-    return Episode(QUADRUPED, data, meta=meta)
-
-
-def _column_slices() -> tuple[dict[str, slice], int]:
-    order = ["joint_pos", "joint_vel", "joint_torque", "foot_pos", "contact_force", "gravity", "base_lin_vel",
-             "base_ang_vel", "base_pos", "base_quat", "contact", "cmd_twist", "gait_phase", "push_force"]
-    if sorted(order) != sorted(QUADRUPED.names):
-        raise RuntimeError("trot rollout columns out of step with the QUADRUPED layout")
-    slices, start = {}, 0
-    for name in order:
-        size = QUADRUPED.field(name).size
-        slices[name] = slice(start, start + size)
-        start += size
-    return slices, start
-
-
-_COLUMNS, _WIDTH = _column_slices()
+    return run.episode(meta=meta)
 
 
 def generate_episodes(
@@ -275,94 +216,3 @@ def generate_shard(
     """The episodes of one shard of a ``minutes``-long dataset, as ``(plan, episode)`` pairs."""
     plans = shard_plans(plan_episodes(minutes, dataset_seed, config), shard, num_shards)
     yield from generate_episodes(plans, config, progress, skip)
-
-
-# quality ---------------------------------------------------------------------------------------
-
-
-def _heading_twist(ep: Episode) -> np.ndarray:
-    """Base velocity (v_x, v_y in the heading frame, w_z world) per tick, shape (n, 3)."""
-    rot = Rotation.from_quat(ep.data["base_quat"].astype(np.float64))
-    v_w = rot.apply(ep.data["base_lin_vel"].astype(np.float64))
-    w_w = rot.apply(ep.data["base_ang_vel"].astype(np.float64))
-    yaw = rot.as_euler("ZYX")[:, 0]
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.stack([c * v_w[:, 0] + s * v_w[:, 1], -s * v_w[:, 0] + c * v_w[:, 1], w_w[:, 2]], axis=1)
-
-
-def _settled_mask(cmd: np.ndarray, push: np.ndarray, settle: int) -> np.ndarray:
-    """Ticks ``settle`` or more ticks after the last command change and after the last push."""
-    n = len(cmd)
-    changed = np.zeros(n, dtype=bool)
-    changed[1:] = np.any(cmd[1:] != cmd[:-1], axis=1)
-    changed |= np.any(push != 0.0, axis=1)
-    idx = np.arange(n)
-    last = np.maximum.accumulate(np.where(changed, idx, -(settle + 1)))
-    return idx - last >= settle
-
-
-def trot_quality(episodes: list[Episode], settle_s: float = 0.5) -> dict[str, object]:
-    """Quality metrics of trot episodes, JSON-able.
-
-    Twist tracking errors are RMSEs over whole gait cycles (from ``gait_phase`` wrap to wrap) of the
-    cycle-mean measured twist (v_x, v_y in the heading frame, w_z) minus the cycle-mean command,
-    over cycles lying entirely ``settle_s`` or more after the last change of the command (a command
-    ramp counts as changing on every tick) and after any push; ``None`` when no cycle qualifies.
-    Contact agreement is the fraction of ticks in which FR and RL share a contact state and FL and
-    RR do too; the duty factor is the
-    mean fraction of ticks a foot is in contact. Torque clipping counts ticks where any joint hit
-    its limit at any physics step (``meta['clipped_ticks']``; from the logged torques otherwise).
-    """
-    if not episodes:
-        raise OscError("trot_quality needs at least one episode")
-    rate = QUADRUPED.rate_hz
-    settle = round(settle_s * rate)
-    errors = []
-    agree = contact_ticks = ticks = clipped = 0
-    per_foot = np.zeros(4)
-    max_ratio = 0.0
-    falls = []
-    for i, ep in enumerate(episodes):
-        n = len(ep)
-        ticks += n
-        if ep.meta.get("fell"):
-            falls.append(ep.meta.get("index", i))
-        if n == 0:
-            continue
-        contact = ep.data["contact"]
-        agree += int(np.sum((contact[:, 0] == contact[:, 3]) & (contact[:, 1] == contact[:, 2])))
-        per_foot += contact.sum(axis=0)
-        contact_ticks += n
-        ratio = np.abs(ep.data["joint_torque"].astype(np.float64)) / _LIMITS
-        max_ratio = max(max_ratio, float(ratio.max()))
-        if "clipped_ticks" in ep.meta:
-            clipped += int(ep.meta["clipped_ticks"])  # type: ignore[arg-type]
-        else:
-            clipped += int(np.sum(np.any(ratio >= 1.0 - 1e-6, axis=1)))
-        cmd = ep.data["cmd_twist"].astype(np.float64)
-        meas = _heading_twist(ep)
-        ok = _settled_mask(cmd, ep.data["push_force"], settle)
-        phase = ep.data["gait_phase"][:, 0]
-        starts = np.flatnonzero(np.diff(phase) < -0.5) + 1
-        for a, b in zip(starts[:-1], starts[1:], strict=True):
-            if ok[a:b].all():
-                errors.append(meas[a:b].mean(axis=0) - cmd[a:b].mean(axis=0))
-    err = np.array(errors).reshape(-1, 3)
-    rmse = [float(x) for x in np.sqrt(np.mean(err**2, axis=0))] if len(err) else [None, None, None]
-    duty = per_foot / max(contact_ticks, 1)
-    return {
-        "episodes": len(episodes),
-        "ticks": int(ticks),
-        "duration_s": ticks / rate,
-        "falls": len(falls),
-        "fallen_episodes": falls,
-        "cycles_evaluated": len(err),
-        "vx_rmse": rmse[0],
-        "vy_rmse": rmse[1],
-        "wz_rmse": rmse[2],
-        "diagonal_contact_agreement": agree / max(contact_ticks, 1),
-        "duty_factor": float(duty.mean()),
-        "duty_factor_per_foot": {leg: float(d) for leg, d in zip(QUADRUPED.foot_names, duty, strict=True)},
-        "torque_clip_fraction": clipped / max(ticks, 1),
-        "max_torque_ratio": max_ratio,
-    }

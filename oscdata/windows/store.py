@@ -20,7 +20,8 @@ import numpy as np
 
 from ..errors import OscError
 from ..layout import Episode
-from .frames import matrix_to_rot6d, quat_to_matrix, to_control_frame
+from ..rotation import matrix_to_rot6d, quat_to_matrix
+from .frames import to_control_frame
 from .index import (
     check_fits,
     episode_offsets,

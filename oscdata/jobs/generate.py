@@ -1,4 +1,9 @@
-"""Dataset generation jobs: simulate episodes (in parallel, resumably) into a dataset directory."""
+"""Dataset generation jobs: simulate episodes (in parallel, resumably) into a dataset directory.
+
+Progress comes as two callbacks: ``progress`` for the simulation (ticks for the trot, episodes
+for the reach, including those a resumed build already has) and ``write_progress`` for the final
+commit (frames written to LeRobot and hashed).
+"""
 
 from __future__ import annotations
 
@@ -13,13 +18,12 @@ from typing import Any
 
 import pybullet_data
 
+from ..analysis.quality import reach_quality, trot_quality
 from ..errors import OscError
 from ..io.dataset import DatasetBuilder, parse_formats
 from ..io.hashing import file_sha256
-from ..layout import ARM, QUADRUPED, Episode, Layout
-
-#: ``progress(event, amount)``: event is ``"frames"`` (ticks simulated) or ``"commit"`` (ticks written)
-Progress = Callable[[str, int], None]
+from ..layout import ARM, QUADRUPED, Episode
+from ..progress import Progress
 
 
 def _plain(v: Any) -> Any:
@@ -37,17 +41,6 @@ def _robot_model(path: str, label: str) -> dict[str, Any]:
     return {"file": label, "sha256": file_sha256(path)}
 
 
-def _commit(builder: DatasetBuilder, quality: Callable[[list[Episode]], dict[str, Any]],
-            progress: Progress | None) -> Path:
-    """Commit with quality metrics computed over all stored episodes."""
-
-    def on_commit(n: int) -> None:
-        if progress:
-            progress("commit", n)
-
-    return builder.commit(quality=quality, progress=on_commit)
-
-
 def _check_workers(workers: int) -> int:
     if workers < 1:
         raise OscError(f"--workers must be at least 1, got {workers}")
@@ -63,12 +56,14 @@ def generate_reach_dataset(
     formats: str | tuple[str, ...] = ("mcap", "lerobot"),
     overwrite: bool = False,
     progress: Progress | None = None,
+    write_progress: Progress | None = None,
 ) -> Path:
     """Generate the Panda reach dataset: ``trajectories`` expert reaches in robosuite at 20 Hz."""
-    from .arm import ReachConfig
-    from .arm_ik import import_robosuite_quietly
-    from .reach_expert import ExpertConfig
-    from .reach_rollout import MAX_TICKS, RolloutConfig, generate_reach_episodes, reach_quality
+    # robosuite loads here, not at import, so the rest of the toolkit starts fast
+    from ..sim.arm import ReachConfig
+    from ..sim.arm_ik import import_robosuite_quietly
+    from ..sim.reach_expert import ExpertConfig
+    from ..sim.reach_rollout import MAX_TICKS, RolloutConfig, generate_reach_episodes
 
     if trajectories < 1:
         raise OscError(f"--trajectories must be at least 1, got {trajectories}")
@@ -84,15 +79,15 @@ def generate_reach_dataset(
                              formats=parse_formats(formats), overwrite=overwrite)
     todo = [i for i in range(trajectories) if i not in builder.completed()]
     if progress and len(todo) < trajectories:
-        progress("resumed", trajectories - len(todo))
+        progress(trajectories - len(todo))
 
     gen = generate_reach_episodes(trajectories, seed, workers=_check_workers(workers), env_config=env_cfg,
                                   expert_config=expert_cfg, rollout=rollout_cfg, indices=todo)
     for index, ep in zip(todo, gen, strict=True):
         builder.add_episode(index, ep)
         if progress:
-            progress("episodes", 1)
-    return _commit(builder, reach_quality, progress)
+            progress(1)
+    return builder.commit(quality=reach_quality, progress=write_progress)
 
 
 class _TrotWorker:
@@ -110,7 +105,7 @@ def _init_trot_worker(config: Any, ticks: Any) -> None:
 def _trot_episode(plan: Any, path: str) -> Episode:
     """Simulate one planned episode and write its MCAP file (in a worker process, or in this one)."""
     from ..io.mcap_writer import write_episode
-    from .trot_rollout import simulate_trot_episode
+    from ..sim.trot_rollout import simulate_trot_episode
 
     ep = simulate_trot_episode(plan.seed, plan.ticks, _TrotWorker.config, _TrotWorker.on_ticks, plan.index)
     write_episode(path, ep)
@@ -156,9 +151,10 @@ def generate_trot_dataset(
     formats: str | tuple[str, ...] = ("mcap", "lerobot"),
     overwrite: bool = False,
     progress: Progress | None = None,
+    write_progress: Progress | None = None,
 ) -> Path:
     """Generate the A1 trot dataset: ``minutes`` of trotting at 400 Hz under random twist commands."""
-    from .trot_rollout import TrotConfig, plan_episodes, trot_quality
+    from ..sim.trot_rollout import TrotConfig, plan_episodes
 
     cfg = TrotConfig()
     plans = plan_episodes(minutes, seed, cfg)
@@ -169,21 +165,16 @@ def generate_trot_dataset(
                              formats=parse_formats(formats), overwrite=overwrite)
     todo = [p for p in plans if p.index not in builder.completed()]
     if progress and len(todo) < len(plans):
-        progress("resumed", sum(p.ticks for p in plans if p.index in builder.completed()))
+        progress(sum(p.ticks for p in plans if p.index in builder.completed()))
 
     def on_ticks(n: int) -> None:
         if progress:
-            progress("frames", n)
+            progress(n)
 
     paths = [str(builder.episode_path(p.index)) for p in todo]
     for plan, ep in _parallel(todo, paths, _check_workers(workers), cfg, on_ticks):
         builder.add_episode(plan.index, ep, written=True)
-    return _commit(builder, trot_quality, progress)
-
-
-def layout_for(kind: str) -> Layout:
-    """The layout a generator kind writes."""
-    return {"trot": QUADRUPED, "reach": ARM}[kind]
+    return builder.commit(quality=trot_quality, progress=write_progress)
 
 
 def a1_urdf() -> str:

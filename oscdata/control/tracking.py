@@ -28,21 +28,37 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
-import quadprog
 
-from ..errors import OscError
-from ..sim.quadruped import ROBOT_MASS, JointCommand, TickState
-from ..sim.trot_expert import COMPOSITE_COM, COMPOSITE_INERTIA, stance_matrices
+from ..errors import ConfigError, choice
+from ..rotation import rot6d_to_matrix
+from ..sim.quadruped import JointCommand, TickState
+from ..sim.stance_qp import GRAVITY, StanceConfig, StanceQP
 from ..windows import WindowSpec
-from ..windows.frames import rot6d_to_matrix
 
-#: Rows of the friction pyramid and normal-force bounds per foot (as in the trot expert's QP).
-_GRAVITY = 9.81
 #: Decoded normal force (N) above which a foot counts as in stance for models without a contact predictor.
 DECODED_CONTACT_N = 10.0
+
+
+class TrackingMode(StrEnum):
+    """Which tracker follows the decoded plan."""
+
+    #: stance force QP on the decoded base motion, joint PD on the decoded swing-leg angles
+    WBC = "wbc"
+    #: joint PD on every leg with the decoded torques as feed-forward
+    JOINT = "joint"
+
+
+class VelocitySource(StrEnum):
+    """Where the whole-body tracker's planned base velocity comes from."""
+
+    #: the decoded base velocity
+    DECODED = "decoded"
+    #: the velocity the decoded stance feet imply (planted feet sweep backwards as the base moves)
+    FEET = "feet"
 
 
 def target_columns(spec: WindowSpec) -> dict[str, slice]:
@@ -91,9 +107,9 @@ class PlanReader:
 
 @dataclass(frozen=True)
 class TrackingConfig:
-    """Gains of both trackers (``mode`` picks one: ``wbc`` or ``joint``)."""
+    """Gains of both trackers (``mode`` picks one)."""
 
-    mode: str = "wbc"
+    mode: TrackingMode = TrackingMode.WBC
     swing_kp: float = 60.0
     swing_kd: float = 1.5
     #: joint PD on stance legs (``joint`` mode); ``wbc`` mode uses ``stance_kd`` only
@@ -108,22 +124,12 @@ class TrackingConfig:
     contact_threshold: float = 0.5
     #: the base velocity target is the decoded velocity this many ticks after the current tick
     velocity_lead_ticks: float = 8.0
-    #: ``decoded``: track the decoded base velocity; ``feet``: the velocity the decoded stance feet imply
-    velocity_source: str = "feet"
+    velocity_source: VelocitySource = VelocitySource.FEET
     #: decoder samples either side of the velocity lead the stance-feet slope is taken over
     velocity_span: int = 1
-    kv_xy: float = 12.0
-    kp_z: float = 120.0
-    kd_z: float = 15.0
-    kp_roll_pitch: float = 150.0
-    kd_roll_pitch: float = 15.0
-    kd_yaw: float = 10.0
-    friction: float = 0.6
-    fz_min: float = 5.0
-    fz_max: float = 180.0
-    wrench_weights: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 100.0, 100.0, 10.0)
+    #: base PD gains and the stance-force QP, shared with the trot expert; the regularisation is the
     #: weight pulling the stance forces towards the decoded contact forces
-    force_prior: float = 1e-3
+    stance: StanceConfig = field(default_factory=lambda: StanceConfig(regularisation=1e-3))
     #: measured swing fraction (mean over legs) at and above which the planned base velocity is tracked
     #: in full; below it the velocity target scales with it (0: no scaling) ...
     stepping_full: float = 0.25
@@ -131,20 +137,14 @@ class TrackingConfig:
     stepping_ticks: int = 200
 
     def __post_init__(self) -> None:
-        if self.mode not in ("wbc", "joint"):
-            raise OscError(f"tracking mode must be wbc or joint, got {self.mode!r}")
-        if self.velocity_source not in ("decoded", "feet"):
-            raise OscError(f"velocity source must be decoded or feet, got {self.velocity_source!r}")
+        object.__setattr__(self, "mode", choice(TrackingMode, self.mode, "tracking mode"))
+        object.__setattr__(self, "velocity_source", choice(VelocitySource, self.velocity_source, "velocity source"))
         for name in ("swing_kp", "swing_kd", "stance_kp", "stance_kd", "feedforward", "swing_feedforward",
-                     "lead_ticks", "velocity_lead_ticks", "kv_xy", "kp_z", "kd_z", "kp_roll_pitch",
-                     "kd_roll_pitch", "kd_yaw", "friction", "fz_min", "force_prior", "velocity_span", "stepping_full",
-                     "stepping_ticks"):
+                     "lead_ticks", "velocity_lead_ticks", "velocity_span", "stepping_full", "stepping_ticks"):
             if getattr(self, name) < 0:
-                raise OscError(f"tracking setting {name} must be >= 0, got {getattr(self, name)}")
+                raise ConfigError(f"tracking setting {name}", getattr(self, name), ">= 0")
         if not 0.0 < self.contact_threshold < 1.0:
-            raise OscError(f"contact threshold must be in (0, 1), got {self.contact_threshold}")
-        if not self.fz_max > self.fz_min:
-            raise OscError("fz_max must exceed fz_min")
+            raise ConfigError("contact threshold", self.contact_threshold, "in (0, 1)")
 
 
 def stance_probability(reader: PlanReader, plan: np.ndarray, contact: np.ndarray | None, offset: float) -> np.ndarray:
@@ -188,11 +188,11 @@ class PlanWBC:
         needed = ("joint_pos", "base_lin_vel", "base_ang_vel", "base_pos")
         missing = [n for n in needed if n not in spec.targets]
         if missing:
-            raise OscError(f"the whole-body tracker needs decoded {', '.join(missing)}; use joint tracking")
+            raise ConfigError("whole-body tracking", f"a model decoding {list(spec.targets)}",
+                              f"a model decoding {', '.join(missing)} too (or use joint tracking)")
         self.cfg, self.reader, self.dt = config, PlanReader(spec), 1.0 / rate_hz
         self.control_frame = spec.control_frame
-        self._weights = np.array(config.wrench_weights)
-        self._templates: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.qp = StanceQP(config.stance)
         self.last_forces = np.zeros((4, 3))
         self._swing: deque[int] = deque()
         self._swing_sum = 0
@@ -214,37 +214,11 @@ class PlanWBC:
             return 1.0
         return min(1.0, self._swing_sum / (4 * n) / full)
 
-    def _matrices(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        cached = self._templates.get(n)
-        if cached is None:
-            cached = stance_matrices(n, self.cfg.friction)
-            self._templates[n] = cached
-        return cached
-
-    def forces(self, arms: np.ndarray, wrench: np.ndarray, fz_max: np.ndarray, prior: np.ndarray) -> np.ndarray:
-        """Ground forces ``(n, 3)`` (world) of the stance feet at ``arms`` (relative to the centre of mass)
-        that best produce ``wrench``, close to ``prior``, inside the friction pyramid and force bounds."""
-        n = len(arms)
-        template, cmat = self._matrices(n)
-        a = template.copy()
-        rx, ry, rz = arms[:, 0], arms[:, 1], arms[:, 2]
-        zero = np.zeros(n)
-        a[3] = np.stack([zero, -rz, ry], axis=1).ravel()
-        a[4] = np.stack([rz, zero, -rx], axis=1).ravel()
-        a[5] = np.stack([-ry, rx, zero], axis=1).ravel()
-        aw = a.T * self._weights
-        reg = max(self.cfg.force_prior, 1e-6)
-        g = aw @ a + reg * np.eye(3 * n)
-        rhs = aw @ wrench + reg * prior.ravel()
-        bounds = np.zeros(6 * n)
-        bounds[0::6] = np.minimum(self.cfg.fz_min, fz_max)
-        bounds[1::6] = -fz_max
-        return quadprog.solve_qp(g, rhs, cmat, bounds)[0].reshape(n, 3)
-
     def command(self, s: TickState, plan: np.ndarray, contact: np.ndarray | None,
                 frame: tuple[np.ndarray, np.ndarray]) -> JointCommand:
         """The servo command of the current tick; ``frame`` is the window's control frame (p0, R0) in the world."""
         cfg, rd, dt = self.cfg, self.reader, self.dt
+        st = cfg.stance
         rot = np.array(s.rot).reshape(3, 3)
         pos = np.array(s.pos)
         p0, r0 = frame
@@ -253,7 +227,7 @@ class PlanWBC:
         z_plan = float((p0 + r0 @ rel)[2]) if self.control_frame else float(rel[2])
         v_off = 1.0 + cfg.velocity_lead_ticks
         v_plan_b = rd.at(plan, "base_lin_vel", v_off).astype(np.float64)
-        if cfg.velocity_source == "feet" and "foot_pos" in rd.cols:
+        if cfg.velocity_source is VelocitySource.FEET and "foot_pos" in rd.cols:
             # the base velocity the decoded stance feet imply: planted feet sweep backwards in the base frame
             planted = stance_probability(rd, plan, contact, v_off) > cfg.contact_threshold
             if planted.any():
@@ -272,15 +246,15 @@ class PlanWBC:
         lin_w, ang_w = np.array(s.lin_w), np.array(s.ang_w)
         roll, pitch, yaw = s.rpy()
         cy, sy = math.cos(yaw), math.sin(yaw)
-        acc = np.array([cfg.kv_xy * (v_plan[0] - lin_w[0]), cfg.kv_xy * (v_plan[1] - lin_w[1]),
-                        cfg.kp_z * (z_plan - pos[2]) - cfg.kd_z * lin_w[2]])
+        acc = np.array([st.kv_xy * (v_plan[0] - lin_w[0]), st.kv_xy * (v_plan[1] - lin_w[1]),
+                        st.kp_z * (z_plan - pos[2]) - st.kd_z * lin_w[2]])
         whx, why = cy * ang_w[0] + sy * ang_w[1], -sy * ang_w[0] + cy * ang_w[1]
-        al_x = -cfg.kp_roll_pitch * roll - cfg.kd_roll_pitch * whx
-        al_y = -cfg.kp_roll_pitch * pitch - cfg.kd_roll_pitch * why
-        alpha = np.array([cy * al_x - sy * al_y, sy * al_x + cy * al_y, cfg.kd_yaw * (wz_plan - ang_w[2])])
-        inertia = np.array(COMPOSITE_INERTIA).reshape(3, 3)
+        al_x = -st.kp_roll_pitch * roll - st.kd_roll_pitch * whx
+        al_y = -st.kp_roll_pitch * pitch - st.kd_roll_pitch * why
+        alpha = np.array([cy * al_x - sy * al_y, sy * al_x + cy * al_y, st.kd_yaw * (wz_plan - ang_w[2])])
+        inertia = np.array(st.inertia).reshape(3, 3)
         torque = rot @ (inertia @ (rot.T @ alpha))
-        wrench = np.concatenate([ROBOT_MASS * (acc + np.array([0.0, 0.0, _GRAVITY])), torque])
+        wrench = np.concatenate([st.mass * (acc + np.array([0.0, 0.0, GRAVITY])), torque])
 
         p_stance = stance_probability(rd, plan, contact, 1.0)
         stance = p_stance > cfg.contact_threshold
@@ -293,13 +267,13 @@ class PlanWBC:
         legs = np.flatnonzero(stance)
         forces = np.zeros((4, 3))
         if len(legs):
-            com = pos + rot @ np.array(COMPOSITE_COM)
+            com = pos + rot @ np.array(st.com_offset)
             arms = (pos + feet_b[legs] @ rot.T) - com
-            fz_max = cfg.fz_max * np.clip((p_stance[legs] - cfg.contact_threshold) / (1.0 - cfg.contact_threshold),
+            fz_max = st.fz_max * np.clip((p_stance[legs] - cfg.contact_threshold) / (1.0 - cfg.contact_threshold),
                                           0.05, 1.0)
             prior = (rd.at(plan, "contact_force", 1.0).reshape(4, 3)[legs].astype(np.float64)
                      if "contact_force" in rd.cols else np.zeros((len(legs), 3)))
-            forces[legs] = self.forces(arms, wrench, fz_max, prior)
+            forces[legs] = self.qp.forces(arms, wrench, fz_max, prior)
         self.last_forces = forces
         self.last_targets = {"v_plan": v_plan, "z_plan": z_plan, "wz_plan": wz_plan, "stepping": step}
         q_plan = rd.at(plan, "joint_pos", 1.0 + cfg.lead_ticks)
@@ -325,4 +299,4 @@ class PlanWBC:
 
 def make_tracker(spec: WindowSpec, config: TrackingConfig, rate_hz: float) -> JointPD | PlanWBC:
     """The tracker ``config.mode`` names."""
-    return PlanWBC(spec, config, rate_hz) if config.mode == "wbc" else JointPD(spec, config, rate_hz)
+    return PlanWBC(spec, config, rate_hz) if config.mode is TrackingMode.WBC else JointPD(spec, config, rate_hz)

@@ -11,7 +11,6 @@ loop uses, and the result is written as ``RUNDIR/replay.mcap`` (the log's robot 
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,16 +21,18 @@ import pyarrow.parquet as pq
 import torch
 
 from .. import __version__
+from ..analysis.replay import compare_latents
+from ..control.encoding import encode_rows
 from ..errors import OscError
 from ..io.atomic import atomic_dir, json_text
 from ..io.mcap_writer import write_episode
 from ..io.rosbag_import import import_rosbag, load_mapping
+from ..io.runlog import read_run, run_mcap
 from ..io.topics import latent_topic
 from ..layout import Episode
 from ..model import LoadedModel, load
+from ..progress import Progress
 from ..windows import WindowFeaturizer
-from .encoding import encode_rows
-from .runlog import read_run, run_mcap
 
 REPLAY_MCAP = "replay.mcap"
 LATENT_TABLE = "latent.parquet"
@@ -77,30 +78,9 @@ def read_log(path: str | Path, loaded: LoadedModel, mapping: str | Path | None =
     return read_run(run_mcap(path), layout)
 
 
-def compare_latents(ticks: np.ndarray, mu: np.ndarray, log_var: np.ndarray, logged: dict[str, np.ndarray],
-                    period_ns: int) -> dict[str, Any]:
-    """Max absolute differences between replayed and logged μ and log σ² at the logged stamps."""
-    stamps = np.asarray(logged["stamp"], dtype=np.int64)
-    if len(stamps) == 0:
-        return {"compared": 0, "missing": 0, "max_abs_mu": None, "max_abs_log_var": None}
-    t = stamps // period_ns
-    pos = np.searchsorted(ticks, t)
-    ok = (pos < len(ticks)) & (stamps % period_ns == 0)
-    ok[ok] = ticks[pos[ok]] == t[ok]
-    lmu = np.asarray(logged["mu"], dtype=np.float64)[ok]
-    llv = np.asarray(logged["log_var"], dtype=np.float64)[ok]
-    if lmu.shape[1:] != mu.shape[1:]:
-        raise OscError(f"the log's latents have {lmu.shape[1]} dimensions, the model's {mu.shape[1]}")
-    dmu = np.abs(mu[pos[ok]].astype(np.float64) - lmu)
-    dlv = np.abs(log_var[pos[ok]].astype(np.float64) - llv)
-    return {"compared": int(ok.sum()), "missing": int((~ok).sum()),
-            "max_abs_mu": float(dmu.max()) if len(dmu) else None,
-            "max_abs_log_var": float(dlv.max()) if len(dlv) else None}
-
-
 def replay_episode(episode: Episode, loaded: LoadedModel, *, logged: dict[str, np.ndarray] | None = None,
                    exact: bool | None = None, batch: int = 4096,
-                   progress: Callable[[int], None] | None = None) -> Replay:
+                   progress: Progress | None = None) -> Replay:
     """Encode every full window of ``episode`` (anchors r(N−1) … T−1, one per tick).
 
     ``exact`` encodes one window at a time on one thread, as a live loop does, so a deployment's
@@ -131,7 +111,7 @@ def replay_episode(episode: Episode, loaded: LoadedModel, *, logged: dict[str, n
 
 def replay(log: str | Path, model: str | Path, out: str | Path, *, root: str | Path = "models",
            mapping: str | Path | None = None, exact: bool | None = None,
-           progress: Callable[[int], None] | None = None, overwrite: bool = True) -> tuple[Replay, Path]:
+           progress: Progress | None = None, overwrite: bool = True) -> tuple[Replay, Path]:
     """Replay ``log`` through ``model`` into the directory ``out`` (see the module docstring), atomically."""
     loaded = load(model, root)
     episode, logged = read_log(log, loaded, mapping)

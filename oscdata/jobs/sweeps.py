@@ -1,6 +1,6 @@
 """The acceptance sweeps of latent walking: a long walk, amplitude and period sweeps, and an amplitude ramp to a halt.
 
-Each check is one deployment (:func:`~oscdata.control.walking.run_walking`) of the same model:
+Each check is one deployment (:func:`~oscdata.jobs.walk.run_walking`) of the same model:
 
 - ``walk``: ``walk_s`` at ``command``: no fall, mean forward speed within 30 % of v_x, and the
   secondary latent dimension lagging the drive by 90° ± 25°;
@@ -18,11 +18,11 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from ..control.schedules import parse_schedule
 from ..drive import DriveAnalysis
+from ..io.runlog import write_run
 from ..model import LoadedModel
-from .runlog import write_run
-from .schedules import parse_schedule
-from .walking import WalkingConfig, run_walking
+from .walk import WalkingConfig, run_walking
 
 _KEYS = ("fell", "fall_time_s", "mean_forward_speed_mps", "mean_swing_foot_height_m", "mean_swing_apex_m",
          "step_frequency_hz", "drive_frequency_hz", "secondary_lag_deg", "final_speed_mps")
@@ -46,7 +46,7 @@ def walking_sweeps(loaded: LoadedModel, drive: DriveAnalysis, base: WalkingConfi
     cmd = parse_schedule(command, "command", dims=3)
     vx = float(cmd.start[0])
     periods = periods or tuple(round(drive.period_s * f, 3) for f in (0.8, 1.0, 1.2))
-    out: dict[str, Any] = {"model_id": loaded.model_id, "injection": cfg.injection, "tracking": cfg.tracking.mode,
+    out: dict[str, Any] = {"model_id": loaded.model_id, "injection": cfg.injection.mode, "tracking": cfg.tracking.mode,
                            "natural_period_s": drive.period_s, "natural_amplitude": drive.amplitude,
                            "drive_dim": drive.dim, "secondary_dim": drive.secondary_dim}
 

@@ -5,16 +5,16 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
 from ..errors import OscError
-from ..io.atomic import atomic_dir, json_text
-from ..io.mcap_reader import McapFile, read_columns, read_episode
-from ..io.mcap_writer import write_episode
-from ..io.topics import LATENT_TOPIC, latent_topic
 from ..layout import Episode, Layout
+from .atomic import atomic_dir, json_text
+from .mcap_reader import McapFile, read_columns, read_episode
+from .mcap_writer import write_episode
+from .topics import LATENT_TOPIC, latent_topic
 
 RUN_MCAP = "run.mcap"
 METRICS = "metrics.json"
@@ -39,9 +39,50 @@ class LatentLog:
     def __len__(self) -> int:
         return len(self.stamps_ns)
 
+    def columns(self) -> dict[str, np.ndarray]:
+        """The log as named arrays, as :func:`read_run` returns a logged ``/latent`` (``stamp`` in ns)."""
+        return {"mu": self.mu, "log_var": self.log_var, "z": self.z, "drive_value": self.drive_value,
+                "phase": self.phase, "stance_counter": self.stance_counter, "stamp": self.stamps_ns}
+
+
+class RunRecord(TypedDict, total=False):
+    """``run.json`` of a run directory: what ran, with which model and settings, and how long it took.
+
+    Walking runs name the model by ``model_id``/``model_path`` and the controller as a string;
+    reach runs by a ``model`` object and the servo as a ``controller`` object.
+    """
+
+    format: str
+    kind: str
+    controller: str | dict[str, Any]
+    model_id: str
+    model_path: str
+    model: dict[str, Any]
+    drive: dict[str, Any]
+    drive_analysed_now: bool
+    config: dict[str, Any]
+    seed: int
+    latent_start_tick: int
+    warmup: dict[str, Any]
+    initial_drive_phase: float
+    gait_phase: str
+    gait_lock: dict[str, Any] | None
+    latent_stamp: str
+    ticks: int
+    wall_s: float
+    real_time_factor: float | None
+    package_version: str
+    decoder_action: dict[str, Any]
+    z_start: dict[str, Any]
+    z_goal: dict[str, Any]
+    q_goal_ik: list[float]
+    decoded_joint_pos: list[list[float]]
+    commanded_joint_pos: list[list[float]]
+    velocity_limits_rad_s: list[float]
+
 
 def write_run(rundir: str | Path, episode: Episode, latent: LatentLog | None, metrics: dict[str, Any],
-              info: dict[str, Any], *, overwrite: bool = True) -> Path:
+              info: RunRecord, *, overwrite: bool = True) -> Path:
     """Write a run directory atomically (built under ``.<name>.partial``, then renamed)."""
     extra = []
     if latent is not None and len(latent):

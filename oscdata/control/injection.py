@@ -1,4 +1,10 @@
-"""The gait-locked component of a latent space, for locking the whole latent cycle to the walking drive.
+"""Injecting the walking drive into a latent: the drive dimension overwritten (Eq. 6), optionally with the
+whole latent cycle locked to the drive's phase.
+
+:class:`Injection` names the two modes. ``dim`` is the paper's: the drive dimension of μ is
+overwritten with the drive value, the others keep what the encoder made of the robot's state.
+``lock`` first moves the gait-locked component of the latent (:class:`GaitComponent`) to the
+drive's phase.
 
 In a latent space where the gait oscillation is spread over many dimensions (an entangled one,
 small β), overwriting one dimension leaves the others to follow the robot's own phase and size,
@@ -20,15 +26,64 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
-from ..errors import OscError
+from ..errors import ConfigError, OscError, choice
 
 #: Phases tried when reading the gait phase off a latent.
 GRID = 128
-#: What the gait cycle scales about.
-CENTRES = ("mean", "support")
+
+
+class Injection(StrEnum):
+    """How the drive enters the latent."""
+
+    #: overwrite the drive dimension only (Eq. 6)
+    DIM = "dim"
+    #: also move the gait component of every other dimension to the drive's phase
+    LOCK = "lock"
+
+
+class LockCentre(StrEnum):
+    """What the locked gait cycle scales about."""
+
+    MEAN = "mean"
+    #: the full-support latent, the midpoint of the cycle at ψ = 0 and ψ = π
+    SUPPORT = "support"
+
+
+@dataclass(frozen=True)
+class InjectionConfig:
+    """The injection mode and, for ``lock``, how the gait component is fitted and scaled."""
+
+    mode: Injection = Injection.LOCK
+    #: Fourier harmonics of the fitted gait cycle
+    lock_harmonics: int = 3
+    #: natural periods of the warm-up the gait component is fitted on
+    lock_cycles: float = 3.0
+    #: below this relative amplitude the encoder's non-gait feedback fades out with the drive, so a
+    #: drive at zero holds the gait's full-support latent (the robot stands) instead of latents of a
+    #: robot standing still, which the training data of a trotting expert never showed; with the
+    #: default the feedback scales with the drive's amplitude below the natural one (a shrinking
+    #: cycle is not swamped by the deviations of a gait it no longer drives)
+    lock_fade: float = 1.0
+    lock_centre: LockCentre = LockCentre.SUPPORT
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mode", choice(Injection, self.mode, "injection"))
+        object.__setattr__(self, "lock_centre", choice(LockCentre, self.lock_centre, "lock centre"))
+        if self.lock_harmonics < 1 or not self.lock_cycles > 0 or self.lock_fade < 0:
+            raise ConfigError("gait lock settings", (self.lock_harmonics, self.lock_cycles, self.lock_fade),
+                              "harmonics >= 1, cycles > 0 and fade >= 0")
+
+    def fit_cycles(self) -> float:
+        """Natural periods of the warm-up the hand-over fits: the gait component's, or one for the phase."""
+        return self.lock_cycles if self.mode is Injection.LOCK else 1.0
+
+    def feedback(self, rel: float) -> float:
+        """The weight of the encoder's non-gait feedback at relative drive amplitude ``rel``."""
+        return min(1.0, rel / self.lock_fade) if self.lock_fade > 0 else 1.0
 
 
 def phase_features(psi: np.ndarray | float, harmonics: int) -> np.ndarray:
@@ -101,18 +156,17 @@ class GaitComponent:
         return 0.5 * (self.at(0.0) + self.at(math.pi))
 
     def lock(self, mu: np.ndarray, psi: float, scale: float, feedback: float = 1.0,
-             centre: str = "mean") -> np.ndarray:
+             centre: LockCentre | str = LockCentre.MEAN) -> np.ndarray:
         """``mu`` with its gait component moved to phase ``psi`` at ``scale`` times the natural size.
 
         The cycle scales about ``centre`` (``mean`` or ``support``, see the module docstring);
         ``feedback`` weighs what is left of μ once its gait component is removed (1: all of it,
         0: none, the latent is the cycle's centre plus the drive's component).
         """
-        if centre not in CENTRES:
-            raise OscError(f"gait lock centre must be one of {', '.join(CENTRES)}, got {centre!r}")
+        centre = choice(LockCentre, centre, "gait lock centre")
         psi_enc, rho = self.encoded_phase(mu)
         rest = np.asarray(mu, dtype=np.float64) - self.mean - self.at(psi_enc, rho)
-        if centre == "mean":
+        if centre is LockCentre.MEAN:
             return self.mean + feedback * rest + self.at(psi, scale)
         c = self.support()
         return self.mean + c + feedback * rest + scale * (self.at(psi) - c)
@@ -120,3 +174,17 @@ class GaitComponent:
     def to_dict(self) -> dict[str, object]:
         """Plain data (for ``run.json``)."""
         return {"mean": self.mean.tolist(), "coef": self.coef.tolist(), "harmonics": self.harmonics}
+
+
+def inject(mu: np.ndarray, dim: int, value: float, lock: GaitComponent | None = None, *, psi: float = 0.0,
+           rel: float = 1.0, config: InjectionConfig | None = None) -> np.ndarray:
+    """The latent to decode (float32): ``mu`` with dimension ``dim`` overwritten by the drive ``value``;
+    with a fitted ``lock`` its gait component first moved to the drive phase ``psi`` at relative
+    amplitude ``rel`` (see :class:`InjectionConfig`)."""
+    if lock is None:
+        z = mu.copy()
+    else:
+        cfg = config or InjectionConfig()
+        z = lock.lock(mu, psi, rel, cfg.feedback(rel), cfg.lock_centre).astype(np.float32)
+    z[dim] = value
+    return z

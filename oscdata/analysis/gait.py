@@ -1,0 +1,55 @@
+"""Gait events from measured contact states: debouncing, touchdowns, lift-offs, step frequency."""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Contact runs shorter than this (ticks, 20 ms at 400 Hz) are chatter, not steps.
+MIN_RUN_TICKS = 8
+
+
+def debounce(contact: np.ndarray, min_ticks: int) -> np.ndarray:
+    """Contact states ``(T, F)`` with every run shorter than ``min_ticks`` (in or out of contact, not at
+    either end) flipped to its neighbours' state, so single-tick chatter is neither a step nor a landing."""
+    out = np.array(contact, dtype=bool, copy=True)
+    for f in range(out.shape[1]):
+        c = out[:, f]
+        edges = np.flatnonzero(c[1:] != c[:-1]) + 1
+        starts = np.concatenate([[0], edges])
+        ends = np.concatenate([edges, [len(c)]])
+        for a, b in zip(starts[1:-1], ends[1:-1], strict=True):
+            if b - a < min_ticks:
+                c[a:b] = c[a - 1]
+    return out
+
+
+def touchdowns(contact: np.ndarray, min_ticks: int = MIN_RUN_TICKS) -> list[np.ndarray]:
+    """Ticks at which each foot lands, after :func:`debounce` with ``min_ticks``."""
+    c = debounce(contact, min_ticks)
+    return [np.flatnonzero(c[1:, f] & ~c[:-1, f]) + 1 for f in range(c.shape[1])]
+
+
+def swings(contact: np.ndarray, min_ticks: int = MIN_RUN_TICKS) -> list[list[tuple[int, int]]]:
+    """Per foot, the ``(lift-off, touchdown)`` tick pairs of its complete swings, after :func:`debounce`."""
+    steps = debounce(contact, min_ticks)
+    out = []
+    for f in range(steps.shape[1]):
+        c = steps[:, f]
+        lifts = np.flatnonzero(~c[1:] & c[:-1]) + 1
+        lands = np.flatnonzero(c[1:] & ~c[:-1]) + 1
+        pairs = []
+        for lo in lifts:
+            hi = lands[lands > lo]
+            if len(hi):
+                pairs.append((int(lo), int(hi[0])))
+        out.append(pairs)
+    return out
+
+
+def step_frequency(contact: np.ndarray, rate_hz: float, min_ticks: int = MIN_RUN_TICKS) -> float | None:
+    """Steps per second per foot from first to last touchdown, averaged over the feet (None without two)."""
+    freqs = []
+    for t in touchdowns(contact, min_ticks):
+        if len(t) >= 2:
+            freqs.append((len(t) - 1) / ((t[-1] - t[0]) / rate_hz))
+    return float(np.mean(freqs)) if freqs else None
