@@ -56,7 +56,7 @@ def reach(
     from oscdata.control.reaching import ReachDeployConfig
     from oscdata.jobs.reach import deploy_reach
     from oscdata.model import load
-    from oscdata.sim.arm import JointReachConfig
+    from oscdata.sim.arm_config import JointReachConfig
 
     if goals is not None and goal is not None:
         raise OscError("give either --goals N or --goal x,y,z, not both")

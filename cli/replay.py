@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from oscdata.jobs.replay import LATENT_TABLE, REPLAY_MCAP
+from oscdata.io.runlog import LATENT_TABLE, REPLAY_MCAP
 from oscdata.jobs.replay import replay as replay_log
 
 from .common import console, handle_errors, progress_bar

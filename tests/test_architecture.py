@@ -30,6 +30,12 @@ MAX_OWN_IMPORTS = 6
 #: module → why it may import more than MAX_OWN_IMPORTS of the package's modules
 IMPORT_EXCEPTIONS: dict[str, str] = {
     "oscdata.cli.main": "the command line's root registers every command group",
+    "oscdata.jobs.walk": "a walking deployment wires the model, its drive analysis, the expert warm-up, the "
+                         "latent walker and its injection and tracking, the simulator, the metrics and the run log",
+    "oscdata.jobs.generate": "dataset generation wires both robots' rollouts and configs, the worker pool, the "
+                             "dataset builder, the episode writer, hashing and the quality metrics",
+    "oscdata.jobs.reach": "a reach deployment wires the planner, the joint-controlled environment and its config, "
+                          "the arm rollout, the metrics and the run logs",
 }
 
 

@@ -11,7 +11,8 @@ import pytest
 from oscdata.analysis.quality import reach_quality
 from oscdata.errors import OscError
 from oscdata.layout import ARM
-from oscdata.sim.arm import GOAL_SITE, ReachConfig, ReachEnv
+from oscdata.sim.arm import GOAL_SITE, ReachEnv
+from oscdata.sim.arm_config import ReachConfig
 from oscdata.sim.arm_ik import GRIPPER_DOWN, HOME_QPOS, PandaKinematics, forward_kinematics, solve_ik
 from oscdata.sim.reach_expert import ExpertConfig, ReachExpert, min_jerk
 from oscdata.sim.reach_rollout import (

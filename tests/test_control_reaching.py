@@ -21,7 +21,8 @@ from oscdata.jobs.reach import deploy_reach as deploy
 from oscdata.jobs.reach import deployment_seed, run_reach, sample_tasks, task_for_goal
 from oscdata.layout import ARM
 from oscdata.model import LoadedModel, Trainer, load, preset
-from oscdata.sim.arm import PANDA_VELOCITY_LIMITS, JointReachEnv
+from oscdata.sim.arm import JointReachEnv
+from oscdata.sim.arm_config import PANDA_VELOCITY_LIMITS
 from oscdata.sim.arm_ik import forward_kinematics
 from oscdata.sim.reach_rollout import iter_reach_episodes, trajectory_seed
 from oscdata.windows import build_store

@@ -46,7 +46,7 @@ from ..drive.reaching import reaching_drive
 from ..errors import ConfigError, OscError, choice
 from ..layout.arm import ARM
 from ..model import LoadedModel
-from ..sim.arm import PANDA_VELOCITY_LIMITS
+from ..sim.arm_config import PANDA_VELOCITY_LIMITS
 from ..sim.arm_ik import PandaKinematics, default_kinematics
 from ..windows import WindowFeaturizer
 

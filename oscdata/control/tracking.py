@@ -258,24 +258,30 @@ class PlanWBC:
 
         p_stance = stance_probability(rd, plan, contact, 1.0)
         stance = p_stance > cfg.contact_threshold
-        feet_b = np.array(s.feet).reshape(4, 3)
-        q_des = list(s.q)
-        dq_des = [0.0] * 12
-        kp = [0.0] * 12
-        kd = [0.0] * 12
-        tau_ff = [0.0] * 12
         legs = np.flatnonzero(stance)
         forces = np.zeros((4, 3))
         if len(legs):
             com = pos + rot @ np.array(st.com_offset)
-            arms = (pos + feet_b[legs] @ rot.T) - com
+            arms = (pos + np.array(s.feet).reshape(4, 3)[legs] @ rot.T) - com
             fz_max = st.fz_max * np.clip((p_stance[legs] - cfg.contact_threshold) / (1.0 - cfg.contact_threshold),
-                                          0.05, 1.0)
+                                         0.05, 1.0)
             prior = (rd.at(plan, "contact_force", 1.0).reshape(4, 3)[legs].astype(np.float64)
                      if "contact_force" in rd.cols else np.zeros((len(legs), 3)))
             forces[legs] = self.qp.forces(arms, wrench, fz_max, prior)
         self.last_forces = forces
         self.last_targets = {"v_plan": v_plan, "z_plan": z_plan, "wz_plan": wz_plan, "stepping": step}
+        return self._leg_servo(s, plan, stance, forces, rot, step)
+
+    def _leg_servo(self, s: TickState, plan: np.ndarray, stance: np.ndarray, forces: np.ndarray, rot: np.ndarray,
+                   step: float) -> JointCommand:
+        """Stance legs: torques of the QP forces, joint rates of the base's (stepping-scaled) travel over the
+        foot; swing legs: PD on the decoded joint angles ``lead_ticks`` ahead."""
+        cfg, rd, dt = self.cfg, self.reader, self.dt
+        q_des = list(s.q)
+        dq_des = [0.0] * 12
+        kp = [0.0] * 12
+        kd = [0.0] * 12
+        tau_ff = [0.0] * 12
         q_plan = rd.at(plan, "joint_pos", 1.0 + cfg.lead_ticks)
         dq_plan = rd.rate(plan, "joint_pos", 1.0 + cfg.lead_ticks, dt)
         tau_plan = rd.at(plan, "joint_torque", 1.0) if "joint_torque" in rd.cols else np.zeros(12)

@@ -16,7 +16,8 @@ Every 400 Hz tick k under latent control, :class:`LatentWalker`:
 The latent of tick k is logged with the stamp of its window's anchor, k−1, so encoding the logged
 rows again (a replay) reproduces it exactly.
 
-A run starts from rest: the trot expert walks first (:class:`HandOver`), which fills the history
+A run starts from rest: the trot expert walks first (:class:`~oscdata.control.handover.HandOver`), which
+fills the history
 window and settles the gait. At the hand-over the drive's phase is the phase of the
 natural-frequency component of the drive dimension encoded over the last natural period of the
 warm-up (with ``lock``, the gait component is fitted on its last ``lock_cycles`` periods).
@@ -28,44 +29,15 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-import torch
 
 from ..drive import DriveAnalysis, WalkingDrive
 from ..errors import ConfigError
-from ..io.runlog import LatentLog
 from ..layout import QUADRUPED
-from ..model import LoadedModel
 from ..rotation import quat_to_matrix
 from ..sim.quadruped import JointCommand, TickState
-from ..sim.quadruped_rollout import QuadrupedController
-from ..windows import WindowFeaturizer
-from .encoding import encode_rows
+from .encoding import LatentPlan
 from .injection import GaitComponent, Injection, InjectionConfig, inject
 from .tracking import TrackingConfig, make_tracker
-
-
-class LatentPlan:
-    """Batch-1 encode → decode → contact prediction of one model, with the tensors it reuses."""
-
-    def __init__(self, loaded: LoadedModel) -> None:
-        s = loaded.stats
-        self.model, self.stats = loaded.model, s
-        self.y_mean, self.y_std = torch.from_numpy(s.y_mean), torch.from_numpy(s.y_std)
-
-    @torch.inference_mode()
-    def encode(self, window: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(μ, log σ²) of one raw window ``(N, Fin)``."""
-        # the same normalisation as the batched encoder of replays, so a replay reproduces μ
-        mu, logvar = self.model.encode(torch.from_numpy(self.stats.x(window[None])))
-        return mu[0].numpy(), logvar[0].numpy()
-
-    @torch.inference_mode()
-    def decode(self, z: np.ndarray, action: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        """(denormalised X̂^+ ``(M+1, Ftgt)``, contact probabilities ``(J, C)`` or None) of a latent."""
-        zt = torch.from_numpy(np.asarray(z, dtype=np.float32)[None])
-        y = self.model.decode(zt, torch.from_numpy(self.stats.a(action[None])))[0] * self.y_std + self.y_mean
-        contact = torch.sigmoid(self.model.predict_contacts(zt)[0]).numpy() if self.model.has_predictor else None
-        return y.numpy(), contact
 
 
 def initial_phase(mu_drive: np.ndarray, ticks: np.ndarray, period_ticks: float, at_tick: int) -> float:
@@ -99,26 +71,25 @@ class LatentWalker:
     hand-over tick ``start_tick`` (:meth:`start`) and controls the ``len(schedule)`` ticks after it.
     """
 
-    def __init__(self, loaded: LoadedModel, drive: DriveAnalysis, schedule: DriveSchedule, *, start_tick: int,
+    def __init__(self, plan: LatentPlan, drive: DriveAnalysis, schedule: DriveSchedule, *, start_tick: int,
                  injection: InjectionConfig | None = None, tracking: TrackingConfig | None = None) -> None:
-        spec = loaded.spec
+        spec = plan.spec
         if spec.robot != QUADRUPED.robot:
             raise ConfigError("walking model", f"a {spec.robot} model", f"an {QUADRUPED.robot} model")
-        if not 0 <= drive.dim < loaded.model.latent_dim:
-            raise ConfigError("drive dimension", drive.dim, f"inside the model's {loaded.model.latent_dim}-D latent")
-        self.loaded, self.drive, self.schedule, self.start_tick = loaded, drive, schedule, start_tick
+        if not 0 <= drive.dim < plan.latent_dim:
+            raise ConfigError("drive dimension", drive.dim, f"inside the model's {plan.latent_dim}-D latent")
+        self.plan, self.drive, self.schedule, self.start_tick = plan, drive, schedule, start_tick
         self.injection = injection or InjectionConfig()
         self.rate = QUADRUPED.rate_hz
-        self.fz = WindowFeaturizer(spec)
         self.tracker = make_tracker(spec, tracking or TrackingConfig(), self.rate)
-        self.plan = LatentPlan(loaded)
         n_total = start_tick + len(schedule)
         slices = QUADRUPED.slices(QUADRUPED.names)
         self._pose_cols = (slices["base_pos"], slices["base_quat"])
-        self._raw_cols = np.concatenate([np.arange(slices[n].start, slices[n].stop) for n in self.fz.raw_fields])
+        self._raw_cols = np.concatenate([np.arange(slices[n].start, slices[n].stop)
+                                         for n in plan.featurizer.raw_fields])
         self.log = np.zeros((n_total, QUADRUPED.width(QUADRUPED.names)), dtype=np.float32)
-        self.base = np.zeros((n_total + spec.future_ticks + 1, self.fz.width), dtype=np.float32)
-        n, d = len(schedule), loaded.model.latent_dim
+        self.base = np.zeros((n_total + spec.future_ticks + 1, plan.featurizer.width), dtype=np.float32)
+        n, d = len(schedule), plan.latent_dim
         self.mu = np.zeros((n, d), dtype=np.float32)
         self.log_var = np.zeros((n, d), dtype=np.float32)
         self.z = np.zeros((n, d), dtype=np.float32)
@@ -151,9 +122,9 @@ class LatentWalker:
         """Hand-over: the drive phase (and, with ``lock``, the gait component) from the encoded warm-up."""
         drive, cfg, last = self.drive, self.injection, self.start_tick - 1
         period = drive.period_ticks(self.rate)
-        n_fit = min(round(cfg.fit_cycles() * period), last - self.loaded.spec.past_ticks + 1)
+        n_fit = min(round(cfg.fit_cycles() * period), last - self.plan.spec.past_ticks + 1)
         anchors = np.arange(last - n_fit + 1, last + 1)
-        mu_fit, _ = encode_rows(self.loaded, self.fz, self.base[:self.start_tick], anchors)
+        mu_fit, _ = self.plan.encode_batch(self.base[:self.start_tick], anchors)
         # the first injected latent is the one of the window anchored at the last warm-up tick
         self.phase0 = initial_phase(mu_fit[:, drive.dim], anchors, period, last)
         if cfg.mode is Injection.LOCK:
@@ -165,51 +136,24 @@ class LatentWalker:
         """Encode the window anchored at ``tick - 1``, inject the drive, decode and track."""
         assert self.walker is not None, "the walker acts only after its start"
         i, sch, drive = tick - self.start_tick, self.schedule, self.drive
-        window = self.fz.inputs(self.base, np.array([tick - 1]))[0]
         self.phase[i], self.stance_counter[i] = self.walker.phase, self.walker.stance_counter
         value = drive.center + self.walker.step(float(sch.amplitude[i]), float(sch.period_ticks[i]),
                                                 int(sch.stance_ticks[i]))
-        mu, lv = self.plan.encode(window)
+        mu, lv = self.plan.encode_at(self.base, tick - 1)
         z = inject(mu, drive.dim, value, self.lock, psi=self.phase[i], rel=sch.amplitude[i] / drive.amplitude,
                    config=self.injection)
         y, contact = self.plan.decode(z, np.asarray(command, dtype=np.float32))
         self.mu[i], self.log_var[i], self.z[i], self.drive_value[i, 0] = mu, lv, z, value
-        c0 = tick - 1 - self.loaded.spec.past_ticks
+        c0 = tick - 1 - self.plan.spec.past_ticks
         p_cols, q_cols = self._pose_cols
         frame = (self.log[c0, p_cols].astype(np.float64), quat_to_matrix(self.log[c0, q_cols].astype(np.float64)))
         return self.tracker.command(state, y, contact, frame)
 
-    def latent_log(self, steps: int) -> LatentLog:
-        """The latents of the first ``steps`` latent-controlled ticks, stamped with their windows' anchors."""
+    def latents(self, steps: int) -> dict[str, np.ndarray]:
+        """The latent state of the first ``steps`` latent-controlled ticks (the fields of a run log's
+        ``/latent``), stamped with their windows' anchors."""
         period_ns = QUADRUPED.period_ns
-        return LatentLog(
-            mu=self.mu[:steps], log_var=self.log_var[:steps], z=self.z[:steps],
-            drive_dims=np.array([self.drive.dim], dtype=np.uint32), drive_value=self.drive_value[:steps],
-            phase=self.phase[:steps], stance_counter=self.stance_counter[:steps],
-            stamps_ns=(np.arange(self.start_tick, self.start_tick + steps, dtype=np.int64) - 1) * period_ns)
-
-
-class HandOver:
-    """``first`` (the trot expert) until the walker's start tick, the :class:`LatentWalker` after it; the
-    walker sees every row from the first tick on and starts once the last row before its tick is in."""
-
-    def __init__(self, first: QuadrupedController, walker: LatentWalker) -> None:
-        self.first, self.walker = first, walker
-
-    @property
-    def gait_phase(self) -> float:
-        """The phase logged for the coming tick: the expert's clock, then the drive's."""
-        return self.walker.gait_phase if self.walker.started else self.first.gait_phase
-
-    def act(self, tick: int, state: TickState, command: Sequence[float]) -> JointCommand:
-        """The active controller's servo command."""
-        if tick < self.walker.start_tick:
-            return self.first.act(tick, state, command)
-        return self.walker.act(tick, state, command)
-
-    def observe(self, tick: int, row: np.ndarray) -> None:
-        """Both see the row; the walker starts after the last tick before its own."""
-        self.first.observe(tick, row)
-        self.walker.observe(tick, row)
-        if tick == self.walker.start_tick - 1:
-            self.walker.start()
+        return {"mu": self.mu[:steps], "log_var": self.log_var[:steps], "z": self.z[:steps],
+                "drive_dims": np.array([self.drive.dim], dtype=np.uint32), "drive_value": self.drive_value[:steps],
+                "phase": self.phase[:steps], "stance_counter": self.stance_counter[:steps],
+                "stamps_ns": (np.arange(self.start_tick, self.start_tick + steps, dtype=np.int64) - 1) * period_ns}

@@ -1,4 +1,5 @@
-"""Run logs of deployments: ``RUNDIR/run.mcap`` (robot topics + ``/latent``), ``metrics.json``, ``run.json``."""
+"""Run logs of deployments: ``RUNDIR/run.mcap`` (robot topics + ``/latent``), ``metrics.json``, ``run.json``;
+sets of runs (one directory per goal and a summary ``metrics.json``); replay directories."""
 
 from __future__ import annotations
 
@@ -8,10 +9,12 @@ from pathlib import Path
 from typing import Any, TypedDict
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from ..errors import OscError
 from ..layout import Episode, Layout
-from .atomic import atomic_dir, json_text
+from .atomic import atomic_dir, json_text, write_json_atomic
 from .mcap_reader import McapFile, read_columns, read_episode
 from .mcap_writer import write_episode
 from .topics import LATENT_TOPIC, latent_topic
@@ -19,6 +22,10 @@ from .topics import LATENT_TOPIC, latent_topic
 RUN_MCAP = "run.mcap"
 METRICS = "metrics.json"
 RUN_INFO = "run.json"
+#: A replay directory: the log's topics with the replayed ``/latent``, the latent table, the replay record.
+REPLAY_MCAP = "replay.mcap"
+LATENT_TABLE = "latent.parquet"
+REPLAY_INFO = "replay.json"
 
 
 @dataclass
@@ -93,6 +100,28 @@ def write_run(rundir: str | Path, episode: Episode, latent: LatentLog | None, me
         (tmp / METRICS).write_text(json_text(metrics))
         (tmp / RUN_INFO).write_text(json_text(info))
     return Path(rundir)
+
+
+def write_replay(out: str | Path, episode: Episode, mu: np.ndarray, log_var: np.ndarray, stamps_ns: np.ndarray,
+                 table: pa.Table, info: dict[str, Any], *, overwrite: bool = True) -> Path:
+    """Write a replay directory atomically: ``replay.mcap`` (the episode's topics and ``/latent`` with μ as z,
+    no drive), ``latent.parquet`` (``table``) and ``replay.json`` (``info``)."""
+    n = len(mu)
+    topic = latent_topic(mu, log_var, mu, np.zeros(0, dtype=np.uint32), np.zeros((n, 0), dtype=np.float32),
+                         np.zeros(n), np.zeros(n, dtype=np.uint32), stamps_ns)
+    with atomic_dir(out, overwrite=overwrite) as tmp:
+        write_episode(tmp / REPLAY_MCAP, episode, extra=[topic])
+        pq.write_table(table, tmp / LATENT_TABLE)
+        (tmp / REPLAY_INFO).write_text(json_text(info))
+    return Path(out)
+
+
+def write_run_set_summary(directory: str | Path, summary: dict[str, Any]) -> Path:
+    """Write the summary ``metrics.json`` of a set of runs (one run directory per goal inside ``directory``)."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(directory / METRICS, summary)
+    return directory / METRICS
 
 
 def run_mcap(path: str | Path) -> Path:

@@ -60,7 +60,7 @@ def generate_reach_dataset(
 ) -> Path:
     """Generate the Panda reach dataset: ``trajectories`` expert reaches in robosuite at 20 Hz."""
     # robosuite loads here, not at import, so the rest of the toolkit starts fast
-    from ..sim.arm import ReachConfig
+    from ..sim.arm_config import ReachConfig
     from ..sim.arm_ik import import_robosuite_quietly
     from ..sim.reach_expert import ExpertConfig
     from ..sim.reach_rollout import MAX_TICKS, RolloutConfig, generate_reach_episodes

@@ -20,13 +20,12 @@ from .. import __version__
 from ..analysis.reaching import goal_distance, reach_goal_metrics, summarize
 from ..control.reaching import DRIVE_DIMS, PlanFollower, ReachDeployConfig, ReachPlan, ReachPlanner
 from ..errors import OscError
-from ..io.atomic import write_json_atomic
-from ..io.runlog import METRICS, LatentLog, RunRecord, write_run
-from ..layout.arm import ARM
-from ..layout.episode import Episode
+from ..io.runlog import LatentLog, RunRecord, write_run, write_run_set_summary
+from ..layout import ARM, Episode
 from ..model import LoadedModel
 from ..progress import Progress
-from ..sim.arm import JointReachConfig, JointReachEnv
+from ..sim.arm import JointReachEnv
+from ..sim.arm_config import JointReachConfig
 from ..sim.arm_rollout import rollout as arm_rollout
 
 #: Spawn-key head of deployment seeds: ``SeedSequence(seed, spawn_key=(DEPLOY_STREAM, i))`` never
@@ -172,6 +171,5 @@ def deploy_reach(loaded: LoadedModel, tasks: Sequence[ReachTask] | None = None, 
             sim.close()
     summary = summarize(per_goal) | extra
     if out_dir is not None and not single:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        write_json_atomic(out_dir / METRICS, summary)
+        write_run_set_summary(out_dir, summary)
     return summary

@@ -17,26 +17,16 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
-import torch
 
 from .. import __version__
 from ..analysis.replay import compare_latents
-from ..control.encoding import encode_rows
+from ..control.encoding import encode_every_window
 from ..errors import OscError
-from ..io.atomic import atomic_dir, json_text
-from ..io.mcap_writer import write_episode
 from ..io.rosbag_import import import_rosbag, load_mapping
-from ..io.runlog import read_run, run_mcap
-from ..io.topics import latent_topic
+from ..io.runlog import read_run, run_mcap, write_replay
 from ..layout import Episode
 from ..model import LoadedModel, load
 from ..progress import Progress
-from ..windows import WindowFeaturizer
-
-REPLAY_MCAP = "replay.mcap"
-LATENT_TABLE = "latent.parquet"
-REPLAY_INFO = "replay.json"
 
 
 @dataclass
@@ -87,23 +77,8 @@ def replay_episode(episode: Episode, loaded: LoadedModel, *, logged: dict[str, n
     logged latents are reproduced bit for bit (batched matrix products round differently, by a
     few float32 units in the last place); by default it is on when ``logged`` latents are given.
     """
-    spec = loaded.spec
-    if episode.layout.robot != spec.robot:
-        raise OscError(f"the log holds {episode.layout.robot} data, the model is for the {spec.robot}")
-    fz = WindowFeaturizer(spec)
-    rows = fz.rows(episode)
-    ticks = np.arange(spec.past_ticks, len(rows), dtype=np.int64)
-    if len(ticks) == 0:
-        raise OscError(f"the log has {len(rows)} ticks, fewer than one window needs ({spec.past_ticks + 1})")
     exact = logged is not None if exact is None else exact
-    threads = torch.get_num_threads()
-    if exact:
-        torch.set_num_threads(1)
-    try:
-        mu, log_var = encode_rows(loaded, fz, rows, ticks, batch=batch, encode_batch=1 if exact else None,
-                                  progress=progress)
-    finally:
-        torch.set_num_threads(threads)
+    ticks, mu, log_var = encode_every_window(loaded, episode, exact=exact, batch=batch, progress=progress)
     period = episode.layout.period_ns
     comparison = compare_latents(ticks, mu, log_var, logged, period) if logged is not None else None
     return Replay(episode, ticks, ticks * period, mu, log_var, logged, comparison, exact)
@@ -116,19 +91,7 @@ def replay(log: str | Path, model: str | Path, out: str | Path, *, root: str | P
     loaded = load(model, root)
     episode, logged = read_log(log, loaded, mapping)
     result = replay_episode(episode, loaded, logged=logged, exact=exact, progress=progress)
-    with atomic_dir(out, overwrite=overwrite) as tmp:
-        _write_replay(tmp, log, mapping, episode, loaded, result)
-    return result, Path(out)
-
-
-def _write_replay(tmp: Path, log: str | Path, mapping: str | Path | None, episode: Episode, loaded: LoadedModel,
-                  result: Replay) -> None:
     n, d = result.mu.shape
-    topic = latent_topic(result.mu, result.log_var, result.mu, np.zeros(0, dtype=np.uint32),
-                         np.zeros((n, 0), dtype=np.float32), np.zeros(n), np.zeros(n, dtype=np.uint32),
-                         result.stamps_ns)
-    write_episode(tmp / REPLAY_MCAP, episode, extra=[topic])
-    pq.write_table(result.table(), tmp / LATENT_TABLE)
     info = {
         "format": "oscdata-replay-v1",
         "source": str(log),
@@ -145,4 +108,6 @@ def _write_replay(tmp: Path, log: str | Path, mapping: str | Path | None, episod
         "comparison_with_logged_latent": result.comparison,
         "package_version": __version__,
     }
-    (tmp / REPLAY_INFO).write_text(json_text(info))
+    write_replay(out, episode, result.mu, result.log_var, result.stamps_ns, result.table(), info,
+                 overwrite=overwrite)
+    return result, Path(out)

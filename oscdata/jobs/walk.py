@@ -22,10 +22,12 @@ import torch
 
 from .. import __version__
 from ..analysis.walking import walking_metrics
+from ..control.encoding import LatentPlan
+from ..control.handover import HandOver
 from ..control.injection import InjectionConfig
 from ..control.schedules import Push, Schedule, parse_schedule
 from ..control.tracking import TrackingConfig
-from ..control.walking import DriveSchedule, HandOver, LatentWalker
+from ..control.walking import DriveSchedule, LatentWalker
 from ..drive import DriveAnalysis
 from ..errors import ConfigError
 from ..io.runlog import LatentLog, RunRecord, write_run
@@ -154,7 +156,7 @@ def run_walking(loaded: LoadedModel, drive: DriveAnalysis, config: WalkingConfig
     rate = QUADRUPED.rate_hz
     n_warm = max(round(cfg.warmup_s * rate), loaded.spec.past_ticks + 2)
     n_drive = round(cfg.seconds * rate)
-    walker = LatentWalker(loaded, drive, _drive_schedule(cfg, drive, n_drive, rate), start_tick=n_warm,
+    walker = LatentWalker(LatentPlan(loaded), drive, _drive_schedule(cfg, drive, n_drive, rate), start_tick=n_warm,
                           injection=cfg.injection, tracking=cfg.tracking)
     pushes = HeadingPushes({n_warm + min(n_drive - 1, round(p.time_s * rate)): (p.force_n, p.direction_deg,
                                                                                  p.duration_s)
@@ -181,7 +183,7 @@ def run_walking(loaded: LoadedModel, drive: DriveAnalysis, config: WalkingConfig
     meta = {"seed": cfg.seed, "initial_heading": heading, "fell": run.fell, "fall_tick": run.fall_tick,
             "fall_reason": reason, "warmup_ticks": n_warm, "controller": "latent walking"}
     episode = run.episode(task="latent-space walking with an injected drive", meta=meta)
-    latent = walker.latent_log(max(0, run.ticks - n_warm))
+    latent = LatentLog(**walker.latents(max(0, run.ticks - n_warm)))
     info = _run_info(loaded, drive, cfg, walker, run.ticks, n_warm, wall)
     metrics = walking_metrics(episode, latent.columns(), drive, start_tick=n_warm, settle_s=cfg.settle_s,
                               requested_ticks=n_warm + n_drive)

@@ -8,13 +8,15 @@ composition the reach environment simulates; the end effector is the gripper's `
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from enum import StrEnum
 from functools import lru_cache
+from typing import Any
 
 import mujoco
 import numpy as np
 
-from ..errors import OscError
+from ..errors import ConfigError, OscError, choice
 from ..layout.arm import URDF_JOINT_NAMES
 
 BASE_BODY = "robot0_base"
@@ -66,6 +68,37 @@ def orientation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
     local = np.empty(3)
     mujoco.mju_subQuat(local, qt, qc)  # expressed in the current frame
     return current @ local
+
+
+class IKMetric(StrEnum):
+    """The metric of the IK's joint steps."""
+
+    #: the joint-space inertia: the dynamically consistent inverse the expert's OSC controller uses
+    MASS = "mass"
+    #: the identity: plain damped least squares
+    JOINT = "joint"
+
+
+@dataclass(frozen=True)
+class IKSettings:
+    """Damped-least-squares IK settings (see :meth:`PandaKinematics.ik`)."""
+
+    metric: IKMetric = IKMetric.MASS
+    path_steps: int = 20
+    pos_tol: float = 1e-4
+    ori_tol: float = 2e-3
+    max_iters: int = 300
+    waypoint_iters: int = 10
+    damping: float = 1e-2
+    ori_weight: float = 0.3
+    nullspace_gain: float = 0.05
+    max_step: float = 0.2
+    limit_margin: float = 1e-3
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "metric", choice(IKMetric, self.metric, "IK metric"))
+        if self.path_steps < 1:
+            raise ConfigError("IK path_steps", self.path_steps, ">= 1")
 
 
 @dataclass(frozen=True)
@@ -166,89 +199,77 @@ class PandaKinematics:
         mujoco.mj_fullM(self.model, self._full_m, self.data.qM)
         return self._full_m[np.ix_(self._dadr, self._dadr)]
 
-    def ik(
-        self,
-        goal_pos: np.ndarray,
-        q_start: np.ndarray | None = None,
-        orientation: np.ndarray | None = GRIPPER_DOWN,
-        *,
-        metric: str = "mass",
-        path_steps: int = 20,
-        pos_tol: float = 1e-4,
-        ori_tol: float = 2e-3,
-        max_iters: int = 300,
-        waypoint_iters: int = 10,
-        damping: float = 1e-2,
-        ori_weight: float = 0.3,
-        nullspace_gain: float = 0.05,
-        max_step: float = 0.2,
-        limit_margin: float = 1e-3,
-    ) -> IKResult:
+    def ik(self, goal_pos: np.ndarray, q_start: np.ndarray | None = None,
+           orientation: np.ndarray | None = GRIPPER_DOWN, settings: IKSettings | None = None,
+           **overrides: Any) -> IKResult:
         """Joint angles that put the grip site at ``goal_pos`` (base frame, m), starting from ``q_start``.
 
         Damped least squares on the position error and, unless ``orientation`` is None, the weighted
         orientation error to that base-frame rotation matrix (default: gripper pointing down), with
         every iterate clipped to the joint limits (less ``limit_margin``). The redundancy is resolved
         as the expert's OSC controller resolves it, so the answer is where the expert's arm comes to
-        rest: with ``metric="mass"`` steps use the joint-space inertia as metric (the dynamically
+        rest: with the ``mass`` metric steps use the joint-space inertia as metric (the dynamically
         consistent inverse of OSC), the null space pulls towards ``q_start`` (as OSC's null-space
         term pulls towards the initial joints), and the goal is approached along the straight line
-        from the start position in ``path_steps`` waypoints. ``metric="joint"`` and ``path_steps=1``
-        give plain DLS jumping to the goal.
+        from the start position in ``path_steps`` waypoints. The ``joint`` metric and ``path_steps=1``
+        give plain DLS jumping to the goal. ``overrides`` replace single :class:`IKSettings` fields.
         """
+        cfg = replace(settings or IKSettings(), **overrides)
         goal = np.asarray(goal_pos, dtype=np.float64)
         if goal.shape != (3,) or not np.isfinite(goal).all():
             raise OscError(f"IK goal must be a finite 3-vector, got {goal_pos!r}")
         q0 = HOME_QPOS.copy() if q_start is None else np.asarray(q_start, dtype=np.float64).copy()
         if q0.shape != (7,) or not np.isfinite(q0).all():
             raise OscError(f"IK start configuration must be 7 finite joint angles, got shape {q0.shape}")
-        if metric not in ("mass", "joint"):
-            raise OscError(f"IK metric must be 'mass' or 'joint', got {metric!r}")
-        if path_steps < 1:
-            raise OscError(f"IK path_steps must be >= 1, got {path_steps}")
-        lo = self.lower + limit_margin
-        hi = self.upper - limit_margin
+        lo = self.lower + cfg.limit_margin
+        hi = self.upper - cfg.limit_margin
         q_ref = np.clip(q0, lo, hi)
         q = q_ref.copy()
-        use_ori = orientation is not None
-        rows = 6 if use_ori else 3
-        weights = np.array([1.0, 1.0, 1.0, ori_weight, ori_weight, ori_weight])[:rows]
-        eye = np.eye(7)
-        lam2 = damping**2 * np.eye(rows)
+        rows = 3 if orientation is None else 6
+        weights = np.array([1.0, 1.0, 1.0, cfg.ori_weight, cfg.ori_weight, cfg.ori_weight])[:rows]
+        lam2 = cfg.damping**2 * np.eye(rows)
         start = self.fk(q)
         iterations = 0
         pos_err = ori_err = np.inf
-        for j in range(1, path_steps + 1):
-            target = start + (goal - start) * (j / path_steps)
-            last = j == path_steps
-            budget = max_iters if last else waypoint_iters
+        for j in range(1, cfg.path_steps + 1):
+            target = start + (goal - start) * (j / cfg.path_steps)
+            budget = cfg.max_iters if j == cfg.path_steps else cfg.waypoint_iters
             for n in range(budget + 1):
-                self._set(q)
-                pos, rot = self._site_pose()
-                e_p = target - pos
-                pos_err = float(np.linalg.norm(e_p))
-                if use_ori:
-                    e_o = orientation_error(orientation, rot)
-                    ori_err = float(np.linalg.norm(e_o))
-                    err = np.concatenate([e_p, e_o]) * weights
-                else:
-                    ori_err = 0.0
-                    err = e_p
-                if (pos_err < pos_tol and ori_err < ori_tol) or n == budget:
+                pos_err, ori_err, err = self._pose_error(q, target, orientation, weights)
+                if (pos_err < cfg.pos_tol and ori_err < cfg.ori_tol) or n == budget:
                     break
-                jac = self._jacobian()[:rows] * weights[:, None]
-                wjt = np.linalg.solve(self._mass(), jac.T) if metric == "mass" else jac.T
-                gram = jac @ wjt
-                dq = wjt @ np.linalg.solve(gram + lam2, err)
-                null = eye - wjt @ np.linalg.pinv(gram) @ jac
-                dq += null @ (nullspace_gain * (q_ref - q))
-                step = float(np.max(np.abs(dq)))
-                if step > max_step:
-                    dq *= max_step / step
-                q = np.clip(q + dq, lo, hi)
+                q = np.clip(q + self._dls_step(q, q_ref, err, weights, lam2, cfg), lo, hi)
                 iterations += 1
-        converged = pos_err < pos_tol and ori_err < ori_tol
+        converged = pos_err < cfg.pos_tol and ori_err < cfg.ori_tol
         return IKResult(q, pos_err, ori_err, iterations, converged, self.within_limits(q))
+
+    def _pose_error(self, q: np.ndarray, target: np.ndarray, orientation: np.ndarray | None,
+                    weights: np.ndarray) -> tuple[float, float, np.ndarray]:
+        """Position and orientation error norms at ``q`` and the weighted error vector."""
+        self._set(q)
+        pos, rot = self._site_pose()
+        e_p = target - pos
+        pos_err = float(np.linalg.norm(e_p))
+        if orientation is None:
+            return pos_err, 0.0, e_p
+        e_o = orientation_error(orientation, rot)
+        return pos_err, float(np.linalg.norm(e_o)), np.concatenate([e_p, e_o]) * weights
+
+    def _dls_step(self, q: np.ndarray, q_ref: np.ndarray, err: np.ndarray, weights: np.ndarray, lam2: np.ndarray,
+                  cfg: IKSettings) -> np.ndarray:
+        """One damped-least-squares step at ``q`` (the state :meth:`_pose_error` just set), with the
+        null-space pull towards ``q_ref`` and the step bound."""
+        rows = len(weights)
+        jac = self._jacobian()[:rows] * weights[:, None]
+        wjt = np.linalg.solve(self._mass(), jac.T) if cfg.metric is IKMetric.MASS else jac.T
+        gram = jac @ wjt
+        dq = wjt @ np.linalg.solve(gram + lam2, err)
+        null = np.eye(7) - wjt @ np.linalg.pinv(gram) @ jac
+        dq += null @ (cfg.nullspace_gain * (q_ref - q))
+        step = float(np.max(np.abs(dq)))
+        if step > cfg.max_step:
+            dq *= cfg.max_step / step
+        return dq
 
 
 @lru_cache(maxsize=1)

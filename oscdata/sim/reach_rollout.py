@@ -19,7 +19,8 @@ from ..errors import OscError
 from ..layout.arm import ARM
 from ..layout.episode import Episode
 from ..progress import Progress
-from .arm import ReachConfig, ReachEnv
+from .arm import ReachEnv
+from .arm_config import ReachConfig
 from .arm_rollout import rollout as arm_rollout
 from .reach_expert import ExpertConfig, ReachExpert
 

@@ -124,20 +124,62 @@ class TrotExpert:
         :attr:`phase` read before ``act`` is this tick's gait phase; ``act`` advances the clock.
         """
         cfg = self.config
-        dt = self.dt
         if not self._started:
             self.reset(s)
         vx, vy, wz = float(cmd[0]), float(cmd[1]), float(cmd[2])
-        r = s.rot
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+        roll, pitch, yaw = s.rpy()
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        # commanded twist in the world
+        vcx, vcy = cy * vx - sy * vy, sy * vx + cy * vy
+        wrench = self._wrench(s, vx, vy, wz, vcx, vcy, (roll, pitch, yaw, cy, sy))
+        legs = self.leg_phases()
+        stance = [ph < cfg.duty for ph in legs]
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = s.rot
+        px, py, pz = s.pos
+        feet = s.feet
+        feet_w = [
+            (
+                px + r00 * feet[3 * i] + r01 * feet[3 * i + 1] + r02 * feet[3 * i + 2],
+                py + r10 * feet[3 * i] + r11 * feet[3 * i + 1] + r12 * feet[3 * i + 2],
+                pz + r20 * feet[3 * i] + r21 * feet[3 * i + 1] + r22 * feet[3 * i + 2],
+            )
+            for i in range(4)
+        ]
+        tau_ff = self._stance_torques(s, legs, stance, feet_w, wrench)
+        q_des = list(s.q)
+        dq_des = [0.0] * 12
+        kp = [0.0] * 12
+        kd = [0.0] * 12
+        lift = cfg.swing_height if swing_height is None else float(swing_height)
+        for i in range(4):
+            k = 3 * i
+            if stance[i]:
+                dq_des[k : k + 3] = self._stance_rates(s, i)
+                kd[k : k + 3] = cfg.stance_kd
+                self._was_stance[i] = True
+                continue
+            if self._was_stance[i]:
+                self._swing_start[i] = feet_w[i]
+                self._was_stance[i] = False
+            q_des[k : k + 3], dq_des[k : k + 3] = self._swing_targets(s, i, legs[i], yaw, vcx, vcy, wz, lift)
+            kp[k : k + 3] = cfg.swing_kp
+            kd[k : k + 3] = cfg.swing_kd
+        self.phase = (self.phase + self.dt / cfg.period_s) % 1.0
+        return JointCommand(q_des=q_des, dq_des=dq_des, kp=kp, kd=kd, tau_ff=tau_ff)
+
+    def _wrench(self, s: TickState, vx: float, vy: float, wz: float, vcx: float, vcy: float,
+                attitude: tuple[float, float, float, float, float]) -> list[float]:
+        """The base wrench (world force, torque about the centre of mass) the stance feet should produce:
+        twist tracking with the command's rate of change as feed-forward and a bounded position and yaw
+        integral, PD on height and on a level attitude."""
+        cfg, dt = self.config, self.dt
+        st = cfg.stance
+        roll, pitch, yaw, cy, sy = attitude
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = s.rot
         px, py, pz = s.pos
         lvx, lvy, lvz = s.lin_w
         wwx, wwy, wwz = s.ang_w
-        roll, pitch, yaw = s.rpy()
-        cy, sy = math.cos(yaw), math.sin(yaw)
-
-        # commanded twist in the world and its rate of change (feed-forward acceleration)
-        vcx, vcy = cy * vx - sy * vy, sy * vx + cy * vy
+        # the commanded twist's rate of change (feed-forward acceleration)
         pvx, pvy, _ = self._prev_cmd
         dvx, dvy = (vx - pvx) / dt, (vy - pvy) / dt
         self._prev_cmd = (vx, vy, wz)
@@ -156,7 +198,6 @@ class TrotExpert:
             ex, ey = cy * elon - sy * elat, sy * elon + cy * elat
             rx_, ry_ = px + ex, py + ey
         self._pos_ref = (rx_, ry_)
-        st = cfg.stance
         ax = afx + st.kv_xy * (vcx - lvx) + cfg.kp_xy * ex
         ay = afy + st.kv_xy * (vcy - lvy) + cfg.kp_xy * ey
         az = st.kp_z * (cfg.body_height - pz) - st.kd_z * lvz
@@ -179,32 +220,24 @@ class TrotExpert:
         i0, i1, i2, i3, i4, i5, i6, i7, i8 = st.inertia
         tx, ty, tz = i0 * bx + i1 * by + i2 * bz, i3 * bx + i4 * by + i5 * bz, i6 * bx + i7 * by + i8 * bz
         m = st.mass
-        wrench = [
+        return [
             m * ax, m * ay, m * (az + GRAVITY),
             r00 * tx + r01 * ty + r02 * tz, r10 * tx + r11 * ty + r12 * tz, r20 * tx + r21 * ty + r22 * tz,
         ]  # fmt: skip
 
-        legs = self.leg_phases()
-        duty = cfg.duty
-        stance = [ph < duty for ph in legs]
-        feet = s.feet
-        ox, oy, oz = st.com_offset
-        feet_w = []
-        for i in range(4):
-            fx, fy, fz = feet[3 * i], feet[3 * i + 1], feet[3 * i + 2]
-            feet_w.append(
-                (
-                    px + r00 * fx + r01 * fy + r02 * fz,
-                    py + r10 * fx + r11 * fy + r12 * fz,
-                    pz + r20 * fx + r21 * fy + r22 * fz,
-                )
-            )
-
-        # stance forces; the normal-force bound ramps in after touchdown and out before lift-off
+    def _stance_torques(self, s: TickState, legs: list[float], stance: list[bool],
+                        feet_w: list[tuple[float, float, float]], wrench: list[float]) -> list[float]:
+        """Stance-leg torques ``-Jᵀ Rᵀ f`` of the QP's ground forces (the normal-force bound ramps in
+        after touchdown and out before lift-off); also sets :attr:`last_forces`."""
+        cfg = self.config
+        st, duty = cfg.stance, cfg.duty
         stance_legs = [i for i in range(4) if stance[i]]
         tau_ff = [0.0] * 12
         forces = [0.0] * 12
         if stance_legs:
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = s.rot
+            px, py, pz = s.pos
+            ox, oy, oz = st.com_offset
             cwx = px + r00 * ox + r01 * oy + r02 * oz
             cwy = py + r10 * ox + r11 * oy + r12 * oz
             cwz = pz + r20 * ox + r21 * oy + r22 * oz
@@ -228,82 +261,79 @@ class TrotExpert:
                 tau_ff[3 * i + 1] = -(j[1] * fbx + j[4] * fby + j[7] * fbz)
                 tau_ff[3 * i + 2] = -(j[2] * fbx + j[5] * fby + j[8] * fbz)
         self.last_forces = forces
+        return tau_ff
 
-        q_des = list(s.q)
-        dq_des = [0.0] * 12
-        kp = [0.0] * 12
-        kd = [0.0] * 12
+    @staticmethod
+    def _stance_rates(s: TickState, i: int) -> tuple[float, float, float]:
+        """Joint rates of stance leg ``i`` that keep its foot still on the ground (the damping's target)."""
+        k = 3 * i
+        feet = s.feet
         wbx, wby, wbz = s.ang_b
         vbx, vby, vbz = s.lin_b
-        swing_dur = cfg.period_s * (1.0 - duty)
-        lift = cfg.swing_height if swing_height is None else float(swing_height)
-        half_stance = 0.5 * cfg.period_s * duty
-        lim = cfg.placement_limit
-        for i in range(4):
-            k = 3 * i
-            if stance[i]:
-                # damp joint motion about the rate that keeps the foot still on the ground
-                fx, fy, fz = feet[k], feet[k + 1], feet[k + 2]
-                vfx = -(vbx + wby * fz - wbz * fy)
-                vfy = -(vby + wbz * fx - wbx * fz)
-                vfz = -(vbz + wbx * fy - wby * fx)
-                dq_des[k : k + 3] = solve3(s.jac[i], vfx, vfy, vfz)
-                kd[k : k + 3] = cfg.stance_kd
-                self._was_stance[i] = True
-                continue
-            if self._was_stance[i]:
-                self._swing_start[i] = feet_w[i]
-                self._was_stance[i] = False
-            ph = (legs[i] - duty) / (1.0 - duty)
-            t_left = (1.0 - ph) * swing_dur
-            # nominal foot (below the hip) at touchdown, the body moving with the commanded twist
-            c2, s2 = math.cos(yaw + wz * t_left), math.sin(yaw + wz * t_left)
-            nx, ny = self._nominal_xy[i]
-            ux, uy = c2 * nx - s2 * ny, s2 * nx + c2 * ny
-            hx = px + vcx * t_left + ux
-            hy = py + vcy * t_left + uy
-            fbx_ = max(-lim, min(lim, cfg.raibert_gain * (lvx - vcx)))
-            fby_ = max(-lim, min(lim, cfg.raibert_gain * (lvy - vcy)))
-            # half a stance of the hip's travel under the commanded twist, plus feedback
-            tgx = hx + half_stance * (vcx - wz * uy) + fbx_
-            tgy = hy + half_stance * (vcy + wz * ux) + fby_
-            sx, sy_, sz = self._swing_start[i]
-            # horizontal progress completes a little before touchdown
-            hs, dhs = _smoothstep(ph / 0.85)
-            rate = 1.0 / (0.85 * swing_dur)
-            gx = sx + (tgx - sx) * hs
-            gy = sy_ + (tgy - sy_) * hs
-            gvx = (tgx - sx) * dhs * rate
-            gvy = (tgy - sy_) * dhs * rate
-            apex = TOE_RADIUS + lift
-            if ph < 0.5:
-                zs, dzs = _smoothstep(2.0 * ph)
-                gz = sz + (apex - sz) * zs
-                gvz = (apex - sz) * dzs * 2.0 / swing_dur
-            else:
-                end = TOE_RADIUS - cfg.touchdown_depth
-                zs, dzs = _smoothstep(2.0 * ph - 1.0)
-                gz = apex + (end - apex) * zs
-                gvz = (end - apex) * dzs * 2.0 / swing_dur
-            # target and its velocity relative to the moving base, in the base frame
-            dx, dy, dz = gx - px, gy - py, gz - pz
-            bx_ = r00 * dx + r10 * dy + r20 * dz
-            by_ = r01 * dx + r11 * dy + r21 * dz
-            bz_ = r02 * dx + r12 * dy + r22 * dz
-            ex_, ey_, ez_ = gvx - lvx, gvy - lvy, gvz - lvz
-            tvx = r00 * ex_ + r10 * ey_ + r20 * ez_ - (wby * bz_ - wbz * by_)
-            tvy = r01 * ex_ + r11 * ey_ + r21 * ez_ - (wbz * bx_ - wbx * bz_)
-            tvz = r02 * ex_ + r12 * ey_ + r22 * ez_ - (wbx * by_ - wby * bx_)
-            qa, qb, qc = leg_ik(i, bx_, by_, bz_)
-            q_des[k] = min(JOINT_UPPER[k], max(JOINT_LOWER[k], qa))
-            q_des[k + 1] = min(JOINT_UPPER[k + 1], max(JOINT_LOWER[k + 1], qb))
-            q_des[k + 2] = min(JOINT_UPPER[k + 2], max(JOINT_LOWER[k + 2], qc))
-            dq_des[k : k + 3] = solve3(s.jac[i], tvx, tvy, tvz)
-            kp[k : k + 3] = cfg.swing_kp
-            kd[k : k + 3] = cfg.swing_kd
-        self.phase = (self.phase + dt / cfg.period_s) % 1.0
-        return JointCommand(q_des=q_des, dq_des=dq_des, kp=kp, kd=kd, tau_ff=tau_ff)
+        fx, fy, fz = feet[k], feet[k + 1], feet[k + 2]
+        vfx = -(vbx + wby * fz - wbz * fy)
+        vfy = -(vby + wbz * fx - wbx * fz)
+        vfz = -(vbz + wbx * fy - wby * fx)
+        return solve3(s.jac[i], vfx, vfy, vfz)
 
+    def _swing_targets(self, s: TickState, i: int, leg_phase: float, yaw: float, vcx: float, vcy: float, wz: float,
+                       lift: float) -> tuple[list[float], tuple[float, float, float]]:
+        """Joint angle and rate targets of swing leg ``i``: its toe on a world-frame path from lift-off to
+        a Raibert touchdown point, apex ``lift`` above the ground, through analytic IK."""
+        cfg = self.config
+        duty = cfg.duty
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = s.rot
+        px, py, pz = s.pos
+        lvx, lvy, lvz = s.lin_w
+        wbx, wby, wbz = s.ang_b
+        swing_dur = cfg.period_s * (1.0 - duty)
+        ph = (leg_phase - duty) / (1.0 - duty)
+        t_left = (1.0 - ph) * swing_dur
+        # nominal foot (below the hip) at touchdown, the body moving with the commanded twist
+        c2, s2 = math.cos(yaw + wz * t_left), math.sin(yaw + wz * t_left)
+        nx, ny = self._nominal_xy[i]
+        ux, uy = c2 * nx - s2 * ny, s2 * nx + c2 * ny
+        hx = px + vcx * t_left + ux
+        hy = py + vcy * t_left + uy
+        lim = cfg.placement_limit
+        fbx_ = max(-lim, min(lim, cfg.raibert_gain * (lvx - vcx)))
+        fby_ = max(-lim, min(lim, cfg.raibert_gain * (lvy - vcy)))
+        # half a stance of the hip's travel under the commanded twist, plus feedback
+        half_stance = 0.5 * cfg.period_s * duty
+        tgx = hx + half_stance * (vcx - wz * uy) + fbx_
+        tgy = hy + half_stance * (vcy + wz * ux) + fby_
+        sx, sy_, sz = self._swing_start[i]
+        # horizontal progress completes a little before touchdown
+        hs, dhs = _smoothstep(ph / 0.85)
+        rate = 1.0 / (0.85 * swing_dur)
+        gx = sx + (tgx - sx) * hs
+        gy = sy_ + (tgy - sy_) * hs
+        gvx = (tgx - sx) * dhs * rate
+        gvy = (tgy - sy_) * dhs * rate
+        apex = TOE_RADIUS + lift
+        if ph < 0.5:
+            zs, dzs = _smoothstep(2.0 * ph)
+            gz = sz + (apex - sz) * zs
+            gvz = (apex - sz) * dzs * 2.0 / swing_dur
+        else:
+            end = TOE_RADIUS - cfg.touchdown_depth
+            zs, dzs = _smoothstep(2.0 * ph - 1.0)
+            gz = apex + (end - apex) * zs
+            gvz = (end - apex) * dzs * 2.0 / swing_dur
+        # target and its velocity relative to the moving base, in the base frame
+        dx, dy, dz = gx - px, gy - py, gz - pz
+        bx_ = r00 * dx + r10 * dy + r20 * dz
+        by_ = r01 * dx + r11 * dy + r21 * dz
+        bz_ = r02 * dx + r12 * dy + r22 * dz
+        ex_, ey_, ez_ = gvx - lvx, gvy - lvy, gvz - lvz
+        tvx = r00 * ex_ + r10 * ey_ + r20 * ez_ - (wby * bz_ - wbz * by_)
+        tvy = r01 * ex_ + r11 * ey_ + r21 * ez_ - (wbz * bx_ - wbx * bz_)
+        tvz = r02 * ex_ + r12 * ey_ + r22 * ez_ - (wbx * by_ - wby * bx_)
+        qa, qb, qc = leg_ik(i, bx_, by_, bz_)
+        k = 3 * i
+        q = [min(JOINT_UPPER[k], max(JOINT_LOWER[k], qa)), min(JOINT_UPPER[k + 1], max(JOINT_LOWER[k + 1], qb)),
+             min(JOINT_UPPER[k + 2], max(JOINT_LOWER[k + 2], qc))]
+        return q, solve3(s.jac[i], tvx, tvy, tvz)
 
 
 class ExpertController:
