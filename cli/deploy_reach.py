@@ -53,9 +53,10 @@ def reach(
     kp: float = typer.Option(300.0, "--kp", help="joint position controller stiffness"),
 ) -> None:
     # robosuite and torch load here, not at import, so the rest of the CLI starts fast
-    from oscdata.control.reaching import ReachDeployConfig, deploy_reach
+    from oscdata.control.reaching import ReachDeployConfig
+    from oscdata.jobs.reach import deploy_reach
     from oscdata.model import load
-    from oscdata.sim.arm import JointReachConfig
+    from oscdata.sim.arm_config import JointReachConfig
 
     if goals is not None and goal is not None:
         raise OscError("give either --goals N or --goal x,y,z, not both")

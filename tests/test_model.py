@@ -16,7 +16,7 @@ from oscdata.layout.synthetic import random_episode
 from oscdata.model import BetaVAE, ModelDims, Recipe, kl_divergence, model_id, preset, vae_loss
 from oscdata.model.checkpoint import load_checkpoint, optimizer_tensors, restore_optimizer, save_checkpoint
 from oscdata.model.evaluate import evaluate, reach_goal_error
-from oscdata.windows import build_store
+from oscdata.windows import Split, build_store
 from oscdata.windows import preset as window_preset
 
 
@@ -148,7 +148,7 @@ def test_evaluate_metrics_of_a_perfect_and_a_mean_predictor(tmp_path: Path) -> N
     store = _store(tmp_path, spec, ARM, 4, 40)
     r = replace(preset("reach"), window=spec)
     m = BetaVAE(r.model, ModelDims.from_spec(spec))
-    val = store.split("val")
+    val = store.split(Split.VAL)
     b = store.gather(val)
 
     class Oracle(BetaVAE):
@@ -186,7 +186,7 @@ def test_contact_accuracy_counts_every_foot_and_step(tmp_path: Path) -> None:
     spec = replace(window_preset("trot"), history=3, stride=2, horizon=1, contact_horizon=2, val_fraction=0.5)
     store = _store(tmp_path, spec, QUADRUPED, 2, 30)
     r = replace(preset("trot"), window=spec)
-    val = store.split("val")
+    val = store.split(Split.VAL)
     truth = store.gather(val).contact
 
     class AllDown(BetaVAE):

@@ -27,7 +27,7 @@ from oscdata.model.checkpoint import load_state
 from oscdata.model.evaluate import evaluate
 from oscdata.model.publish import publish
 from oscdata.model.registry import diff_models, list_models
-from oscdata.windows import WindowStore, build_store
+from oscdata.windows import Split, WindowStore, build_store
 from oscdata.windows import preset as window_preset
 
 
@@ -206,7 +206,7 @@ def test_load_without_pickle_gives_an_eval_model_with_its_stats(registry: Path, 
     assert metrics["kl"] == pytest.approx(e.training["final_metrics"]["val_kl"], rel=1e-5)
     assert load(e.path).model_id == e.model_id
     # the batch-1 planning step equals normalise → encode → overwrite → decode → denormalise by hand
-    raw = store.gather(store.split("val")[:1], normalise=False)
+    raw = store.gather(store.split(Split.VAL)[:1], normalise=False)
     step = m.planner()
     y, z = step(raw.x[0], raw.action[0], {1: 0.25})
     with torch.no_grad():

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import OscError
-from .frames import matrix_to_rot6d, quat_to_matrix, to_control_frame
+from ..rotation import matrix_to_rot6d, quat_to_matrix
+from .frames import to_control_frame
 from .index import history_offsets, target_offsets
 from .kernels import FRAME_WIDTH, POSE_WIDTH, gather_posed
 from .spec import WindowSpec

@@ -1,24 +1,31 @@
-"""Run logs of deployments: ``RUNDIR/run.mcap`` (robot topics + ``/latent``), ``metrics.json``, ``run.json``."""
+"""Run logs of deployments: ``RUNDIR/run.mcap`` (robot topics + ``/latent``), ``metrics.json``, ``run.json``;
+sets of runs (one directory per goal and a summary ``metrics.json``); replay directories."""
 
 from __future__ import annotations
 
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from ..errors import OscError
-from ..io.atomic import atomic_dir, json_text
-from ..io.mcap_reader import McapFile, read_columns, read_episode
-from ..io.mcap_writer import write_episode
-from ..io.topics import LATENT_TOPIC, latent_topic
 from ..layout import Episode, Layout
+from .atomic import atomic_dir, json_text, write_json_atomic
+from .mcap_reader import McapFile, read_columns, read_episode
+from .mcap_writer import write_episode
+from .topics import LATENT_TOPIC, latent_topic
 
 RUN_MCAP = "run.mcap"
 METRICS = "metrics.json"
 RUN_INFO = "run.json"
+#: A replay directory: the log's topics with the replayed ``/latent``, the latent table, the replay record.
+REPLAY_MCAP = "replay.mcap"
+LATENT_TABLE = "latent.parquet"
+REPLAY_INFO = "replay.json"
 
 
 @dataclass
@@ -39,9 +46,50 @@ class LatentLog:
     def __len__(self) -> int:
         return len(self.stamps_ns)
 
+    def columns(self) -> dict[str, np.ndarray]:
+        """The log as named arrays, as :func:`read_run` returns a logged ``/latent`` (``stamp`` in ns)."""
+        return {"mu": self.mu, "log_var": self.log_var, "z": self.z, "drive_value": self.drive_value,
+                "phase": self.phase, "stance_counter": self.stance_counter, "stamp": self.stamps_ns}
+
+
+class RunRecord(TypedDict, total=False):
+    """``run.json`` of a run directory: what ran, with which model and settings, and how long it took.
+
+    Walking runs name the model by ``model_id``/``model_path`` and the controller as a string;
+    reach runs by a ``model`` object and the servo as a ``controller`` object.
+    """
+
+    format: str
+    kind: str
+    controller: str | dict[str, Any]
+    model_id: str
+    model_path: str
+    model: dict[str, Any]
+    drive: dict[str, Any]
+    drive_analysed_now: bool
+    config: dict[str, Any]
+    seed: int
+    latent_start_tick: int
+    warmup: dict[str, Any]
+    initial_drive_phase: float
+    gait_phase: str
+    gait_lock: dict[str, Any] | None
+    latent_stamp: str
+    ticks: int
+    wall_s: float
+    real_time_factor: float | None
+    package_version: str
+    decoder_action: dict[str, Any]
+    z_start: dict[str, Any]
+    z_goal: dict[str, Any]
+    q_goal_ik: list[float]
+    decoded_joint_pos: list[list[float]]
+    commanded_joint_pos: list[list[float]]
+    velocity_limits_rad_s: list[float]
+
 
 def write_run(rundir: str | Path, episode: Episode, latent: LatentLog | None, metrics: dict[str, Any],
-              info: dict[str, Any], *, overwrite: bool = True) -> Path:
+              info: RunRecord, *, overwrite: bool = True) -> Path:
     """Write a run directory atomically (built under ``.<name>.partial``, then renamed)."""
     extra = []
     if latent is not None and len(latent):
@@ -52,6 +100,28 @@ def write_run(rundir: str | Path, episode: Episode, latent: LatentLog | None, me
         (tmp / METRICS).write_text(json_text(metrics))
         (tmp / RUN_INFO).write_text(json_text(info))
     return Path(rundir)
+
+
+def write_replay(out: str | Path, episode: Episode, mu: np.ndarray, log_var: np.ndarray, stamps_ns: np.ndarray,
+                 table: pa.Table, info: dict[str, Any], *, overwrite: bool = True) -> Path:
+    """Write a replay directory atomically: ``replay.mcap`` (the episode's topics and ``/latent`` with μ as z,
+    no drive), ``latent.parquet`` (``table``) and ``replay.json`` (``info``)."""
+    n = len(mu)
+    topic = latent_topic(mu, log_var, mu, np.zeros(0, dtype=np.uint32), np.zeros((n, 0), dtype=np.float32),
+                         np.zeros(n), np.zeros(n, dtype=np.uint32), stamps_ns)
+    with atomic_dir(out, overwrite=overwrite) as tmp:
+        write_episode(tmp / REPLAY_MCAP, episode, extra=[topic])
+        pq.write_table(table, tmp / LATENT_TABLE)
+        (tmp / REPLAY_INFO).write_text(json_text(info))
+    return Path(out)
+
+
+def write_run_set_summary(directory: str | Path, summary: dict[str, Any]) -> Path:
+    """Write the summary ``metrics.json`` of a set of runs (one run directory per goal inside ``directory``)."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(directory / METRICS, summary)
+    return directory / METRICS
 
 
 def run_mcap(path: str | Path) -> Path:
