@@ -11,10 +11,10 @@ from rich.table import Table
 
 from oscdata.errors import OscError
 from oscdata.io.dataset import Dataset
-from oscdata.model.config import preset as model_preset
+from oscdata.model import Trainer, TrainingInterrupted
+from oscdata.model import preset as model_preset
 from oscdata.model.data import store_key, window_store_for
 from oscdata.model.evaluate import ForwardKinematics
-from oscdata.model.train import Trainer, TrainingInterrupted
 
 from .common import console, err_console, handle_errors, progress_bar
 

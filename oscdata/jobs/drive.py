@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +11,7 @@ from ..drive import DriveAnalysis, analyse_drive
 from ..errors import ConfigError, OscError
 from ..io.dataset import Dataset
 from ..model import LoadedModel, load, set_drive
+from ..model.files import read_training
 from ..progress import Progress
 from ..windows.index import split_episodes
 
@@ -51,8 +51,7 @@ def analyse_model_drive(loaded: LoadedModel, dataset: str | Path, *, minutes: fl
 
 def training_dataset(loaded: LoadedModel) -> Path | None:
     """The dataset a model was trained on, if its recorded path still exists."""
-    training = json.loads((loaded.path / "training.json").read_text())
-    path = training.get("dataset", {}).get("path")
+    path = read_training(loaded.path)["dataset"].get("path")
     if path and (Path(path) / "manifest.json").is_file():
         return Path(path)
     return None
