@@ -13,39 +13,28 @@ from ..sim.trot_expert import TrotExpertConfig
 
 
 @dataclass(frozen=True)
-class PushResult:
+class PushResult(PushRecovery):
     """A trial's settings and outcome: the fall, and the recovery measures (infinite after a fall)."""
 
-    force_n: float
-    direction: int
-    duration_s: float
-    speed: float
-    push_phase: float
-    fell: bool
-    fall_reason: str | None
-    recovery_s: float
-    vy_recovery_s: float
-    roll_recovery_s: float
-    peak_vy_dev: float
-    peak_roll_dev: float
-    pre_vy_envelope: float
-    pre_roll_envelope: float
-    vy_band: float
-    roll_band: float
+    force_n: float = 0.0
+    direction: int = 1
+    duration_s: float = 0.0
+    speed: float = 0.0
+    push_phase: float = 0.0
+    fell: bool = False
+    fall_reason: str | None = None
 
     @classmethod
     def of(cls, trial: PushTrial, recovery: PushRecovery | None, fall_reason: str | None,
            vy_band: float, roll_band: float) -> PushResult:
         """The result of ``trial``: measured by ``recovery``, or a fall (``recovery`` None)."""
-        settings = (trial.force_n, trial.direction, trial.duration_s, trial.speed, trial.push_phase)
+        settings = {"force_n": trial.force_n, "direction": trial.direction, "duration_s": trial.duration_s,
+                    "speed": trial.speed, "push_phase": trial.push_phase}
         if recovery is None:
             inf = math.inf
-            return cls(*settings, True, fall_reason, inf, inf, inf, inf, inf, inf, inf, vy_band, roll_band)
-        return cls(*settings, False, None, **asdict(recovery))
-
-    def to_dict(self) -> dict[str, object]:
-        """JSON-able form (infinities as ``None``)."""
-        return {k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in asdict(self).items()}
+            return cls(inf, inf, inf, inf, inf, inf, inf, vy_band, roll_band, **settings, fell=True,
+                       fall_reason=fall_reason)
+        return cls(**asdict(recovery), **settings)
 
 
 def push_recovery_test(trial: PushTrial | None = None, *, vy_band: float = 0.1, roll_band: float = 0.1,
