@@ -1,6 +1,6 @@
 """I/O benchmark: bulk MCAP write and columnar read against per-message rosbags + mcap, and write memory.
 
-    python benchmarks/bench_io.py [--ticks 720000] [--workdir /tmp/oscdata-bench]
+    python benchmarks/bench_io.py [--ticks 720000] [--workdir DIR]
 
 On a synthetic quadruped episode (``random_episode``) it measures, in one run:
 
@@ -32,8 +32,8 @@ from pathlib import Path
 from mcap.writer import CompressionType, Writer
 from rosbags.highlevel import AnyReader
 
-from oscdata.io.mcap_reader import read_columns
-from oscdata.io.mcap_writer import offered_qos_profiles, write_episode
+from oscdata.io.mcap import read_columns, write_episode
+from oscdata.io.mcap.writer import offered_qos_profiles
 from oscdata.io.msgtypes import schema_text, typestore
 from oscdata.layout import QUADRUPED, Episode
 from oscdata.layout.synthetic import random_episode
@@ -153,7 +153,7 @@ def bench_baselines(ctx: Context) -> list[Row]:
 _MEMORY_PROBE = r"""
 import gc, json, sys, tracemalloc
 from pathlib import Path
-from oscdata.io.mcap_writer import write_episode
+from oscdata.io.mcap import write_episode
 from oscdata.layout import QUADRUPED
 from oscdata.layout.synthetic import random_episode
 

@@ -42,14 +42,32 @@ class FormatError(OscError):
 
 
 class RecordError(FormatError):
-    """A damaged record in a binary file: where it starts, what kind it claims to be, what is wrong."""
+    """A damaged record in a binary file: where it starts, what kind it claims to be, what is wrong.
+
+    ``chunk`` is the file offset of the compressed chunk that holds the record; ``offset`` then
+    counts from the start of the chunk's decompressed records.
+    """
 
     def __init__(self, path: str | Path, offset: int, problem: str, *, opcode: int | None = None,
-                 kind: str | None = None) -> None:
-        self.offset, self.opcode, self.kind, self.problem = offset, opcode, kind, problem
+                 kind: str | None = None, chunk: int | None = None) -> None:
+        self.offset, self.opcode, self.kind, self.problem, self.chunk = offset, opcode, kind, problem, chunk
         what = "record" if kind is None else f"{kind} record"
         op = f" (opcode 0x{opcode:02x})" if opcode is not None else ""
-        super().__init__(f"damaged {what}{op} at byte {offset}: {problem}", path=path)
+        inside = f" of the chunk at byte {chunk}" if chunk is not None else ""
+        super().__init__(f"damaged {what}{op} at byte {offset}{inside}: {problem}", path=path)
+
+
+class TopicError(FormatError):
+    """A topic of a log that is missing or does not match what the reader expects (type, names, shapes, stamps).
+
+    ``problem`` completes the sentence "topic T ..." (``is missing``, ``has type ...``); ``index``
+    is the message of the topic the problem was found at, where there is one.
+    """
+
+    def __init__(self, path: str | Path, topic: str, problem: str, *, index: int | None = None) -> None:
+        self.topic, self.problem, self.index = topic, problem, index
+        at = f" message {index}" if index is not None else ""
+        super().__init__(f"topic {topic}{at} {problem}", path=path)
 
 
 class NotADatasetError(OscError):

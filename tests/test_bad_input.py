@@ -14,8 +14,7 @@ from typer.testing import CliRunner
 
 from oscdata.errors import DataError
 from oscdata.io.dataset import write_dataset
-from oscdata.io.mcap_writer import write_episode
-from oscdata.io.topics import latent_topic
+from oscdata.io.mcap import latent_topic, write_episode
 from oscdata.layout import ARM, QUADRUPED, Episode
 from oscdata.layout.synthetic import random_episode
 

@@ -14,9 +14,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from oscdata.errors import FormatError
-from oscdata.io.cdr import FixedLayout
+from oscdata.io.mcap.cdr import FixedLayout
+from oscdata.io.mcap.topics import TopicSpec, latent_spec, topic_table
 from oscdata.io.msgtypes import msg_class, schema_text, typestore
-from oscdata.io.topics import TopicSpec, latent_spec, topic_table
 from oscdata.layout import ARM, QUADRUPED, Field
 
 EXTENDED_ARM = replace(ARM, robot="panda_extra", fields=(

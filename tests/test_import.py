@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 
 from oscdata.errors import FormatError
 from oscdata.io.dataset import Dataset
-from oscdata.io.mcap_writer import write_episode
+from oscdata.io.mcap import write_episode
 from oscdata.io.rosbag_import import import_rosbag, load_mapping
 from oscdata.layout import ARM, QUADRUPED
 from oscdata.layout.synthetic import random_episode

@@ -14,8 +14,8 @@ import pytest
 
 from oscdata.errors import DataError, FormatError, NotADatasetError, OscError
 from oscdata.io.lerobot import LeRobotReader, LeRobotWriter, read_lerobot, validate_lerobot, write_lerobot
-from oscdata.io.lerobot_features import STAT_KEYS, features_for_layout
-from oscdata.io.lerobot_stats import QUANTILE_KEYS, QUANTILES, _edges, aggregate_stats, feature_stats
+from oscdata.io.lerobot.features import STAT_KEYS, features_for_layout
+from oscdata.io.lerobot.stats import QUANTILE_KEYS, QUANTILES, _edges, aggregate_stats, feature_stats
 from oscdata.layout import ARM, QUADRUPED, Episode
 from oscdata.layout.synthetic import random_episode
 
@@ -230,12 +230,12 @@ def test_no_complete_looking_files_before_finalize(tmp_path: Path) -> None:
     writer.add_episode(random_episode(ARM, 20))
     assert not (root / "meta/info.json").exists()
     assert list((root / "data").glob("*/*.parquet")) == []
-    assert len(list((root / "data").glob("*/*.parquet.partial"))) == 1
+    assert len(list((root / "data").glob("*/.file-000.parquet.*.tmp"))) == 1
     with pytest.raises(NotADatasetError):
         LeRobotReader(root, ARM)
     writer.finalize()
     assert validate_lerobot(root, ARM) == []
-    assert list(root.rglob("*.partial")) == []
+    assert list(root.rglob(".*.tmp")) == []
 
 
 def test_writer_context_aborts_on_error(tmp_path: Path) -> None:

@@ -13,12 +13,20 @@ from mcap.writer import Writer
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from oscdata.errors import DataError, FormatError
-from oscdata.io import mcap_writer
-from oscdata.io.mcap_reader import McapFile, McapRecoveryWarning, check_mcap, read_columns, read_episode, read_topic
-from oscdata.io.mcap_writer import write_episode, write_topics
+from oscdata.errors import DataError, FormatError, RecordError
+from oscdata.io.mcap import (
+    McapFile,
+    McapRecoveryWarning,
+    check_mcap,
+    read_columns,
+    read_episode,
+    read_topic,
+    write_episode,
+    write_topics,
+)
+from oscdata.io.mcap import writer as mcap_writer
+from oscdata.io.mcap.topics import TopicData, _vector3, episode_topics, latent_topic, topic_table
 from oscdata.io.msgtypes import msg_class, schema_text, typestore
-from oscdata.io.topics import TopicData, _vector3, episode_topics, latent_topic, topic_table
 from oscdata.layout import ARM, QUADRUPED, Episode, Field
 from oscdata.layout.synthetic import random_episode
 
@@ -235,8 +243,9 @@ def test_corruption_is_reported(tmp_path: Path, quad_file: Path) -> None:
     problems = check_mcap(path)
     assert any(f"chunk at byte {chunk.offset}" in p for p in problems)
     assert any("data section CRC mismatch" in p for p in problems)
-    with pytest.raises(FormatError, match=f"chunk at byte {chunk.offset}"):
+    with pytest.raises(RecordError, match=rf"damaged chunk record \(opcode 0x06\) at byte {chunk.offset}: CRC") as err:
         read_columns(path)
+    assert (err.value.path, err.value.offset, err.value.opcode, err.value.kind) == (path, chunk.offset, 6, "chunk")
 
 
 def test_statistics_mismatch_is_reported(tmp_path: Path, quad: Episode) -> None:

@@ -20,7 +20,7 @@ from oscdata.control.walking import deploy_trot, walking_config
 from oscdata.drive import DriveAnalysis
 from oscdata.errors import OscError
 from oscdata.io.dataset import write_dataset
-from oscdata.io.mcap_reader import read_columns
+from oscdata.io.mcap import read_columns
 from oscdata.layout import ARM, QUADRUPED
 from oscdata.layout.synthetic import random_episode
 from oscdata.model import load, preset, set_drive, train_dataset

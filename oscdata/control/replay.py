@@ -24,9 +24,8 @@ import torch
 from .. import __version__
 from ..errors import OscError
 from ..io.atomic import atomic_dir, json_text
-from ..io.mcap_writer import write_episode
+from ..io.mcap import latent_topic, write_episode
 from ..io.rosbag_import import import_rosbag, load_mapping
-from ..io.topics import latent_topic
 from ..layout import Episode
 from ..model import LoadedModel, load
 from ..windows import WindowFeaturizer

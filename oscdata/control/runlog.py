@@ -11,9 +11,7 @@ import numpy as np
 
 from ..errors import OscError
 from ..io.atomic import atomic_dir, json_text
-from ..io.mcap_reader import McapFile, read_columns, read_episode
-from ..io.mcap_writer import write_episode
-from ..io.topics import LATENT_TOPIC, latent_topic
+from ..io.mcap import LATENT_TOPIC, McapFile, latent_topic, read_columns, read_episode, write_episode
 from ..layout import Episode, Layout
 
 RUN_MCAP = "run.mcap"

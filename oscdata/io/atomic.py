@@ -1,5 +1,9 @@
 """Atomic output: directories built under a hidden ``.<name>.partial`` sibling and files under
-``.<name>.tmp``, each renamed into place when complete."""
+``.<name>.<pid>.tmp``, each renamed into place when complete.
+
+Every writer of the package that must not leave a half-written file under its final name goes
+through here (MCAP and LeRobot files, manifests, cards, model files).
+"""
 
 from __future__ import annotations
 
@@ -54,17 +58,40 @@ def atomic_dir(out: str | Path, *, overwrite: bool = True) -> Iterator[Path]:
     replace_dir(tmp, out)
 
 
+def temp_path(path: str | Path) -> Path:
+    """The hidden sibling a file is written under before its rename (one per process, so that
+    concurrent writers of one path never share a temporary file)."""
+    path = Path(path)
+    return path.with_name(f".{path.name}.{os.getpid()}.tmp")
+
+
+class PendingFile:
+    """A file written under :func:`temp_path` over several steps: :meth:`commit` renames it into
+    place, :meth:`discard` removes it. :func:`atomic_file` is the one-step form."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.tmp = temp_path(self.path)
+
+    def commit(self) -> None:
+        """Rename the finished temporary file to its final name (replacing what was there)."""
+        os.replace(self.tmp, self.path)
+
+    def discard(self) -> None:
+        """Remove the temporary file, if it was created."""
+        self.tmp.unlink(missing_ok=True)
+
+
 @contextmanager
 def atomic_file(path: str | Path) -> Iterator[Path]:
     """Yield a temporary sibling path to write; on success it replaces ``path``, on error it is removed."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
+    pending = PendingFile(path)
     try:
-        yield tmp
+        yield pending.tmp
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        pending.discard()
         raise
-    os.replace(tmp, path)
+    pending.commit()
 
 
 def write_text_atomic(path: str | Path, text: str) -> None:

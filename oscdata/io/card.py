@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from typing import Any
 
 
@@ -14,7 +15,7 @@ def _fmt(value: Any) -> str:
     return str(value)
 
 
-def render_dataset_card(manifest: dict[str, Any]) -> str:
+def render_dataset_card(manifest: Mapping[str, Any]) -> str:
     """Markdown card with Hugging Face front matter, built from the manifest alone (deterministic)."""
     counts, dur = manifest["counts"], manifest["durations"]
     lines = [

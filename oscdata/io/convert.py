@@ -2,21 +2,20 @@
 
 from __future__ import annotations
 
-import os
-import shutil
-from collections.abc import Callable
 from pathlib import Path
+from typing import cast
 
 from ..errors import OscError
-from .card import render_dataset_card
+from ..progress import Progress
+from .atomic import atomic_dir
 from .dataset import FORMATS, Dataset, DatasetBuilder, episode_file
 from .lerobot import LeRobotWriter
-from .manifest import dumps_manifest, schema_problems
-from .mcap_writer import write_episode
+from .manifest import EpisodeEntry, Manifest, write_manifest
+from .mcap import write_episode
 
 
 def convert_dataset(path: str | Path, to: str, *, out: str | Path | None = None,
-                    progress: Callable[[int], None] | None = None) -> Path:
+                    progress: Progress | None = None) -> Path:
     """Write the ``to`` format (``mcap`` or ``lerobot``) of the dataset at ``path``.
 
     Without ``out`` the format is added to the dataset itself: it is written under a temporary
@@ -28,45 +27,48 @@ def convert_dataset(path: str | Path, to: str, *, out: str | Path | None = None,
     ds = Dataset(path)
     source = next(f for f in ds.formats if f != to) if to in ds.formats and len(ds.formats) > 1 else ds.formats[0]
     if out is not None:
-        m = ds.manifest
-        builder = DatasetBuilder(out, ds.layout, name=Path(out).name, version=m["version"],
-                                 generator=m["generator"], seeds=m["seeds"], robot_model=m["robot_model"],
-                                 formats=(to,), resume=False)
-        for i, ep in enumerate(ds.episodes(source)):
-            builder.add_episode(i, ep)
-            if progress:
-                progress(len(ep))
-        return builder.commit(quality=m["quality"], source=m.get("source"))
+        return _convert_copy(ds, source, to, Path(out), progress)
     if to in ds.formats:
         raise OscError(f"{path}: dataset already has a {to} copy")
     root = Path(path)
-    tmp = root / f".{to}.tmp"
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    manifest = dict(ds.manifest)
-    if to == "lerobot":
-        writer = LeRobotWriter(tmp, ds.layout, robot_type=ds.layout.robot_type, fps=ds.layout.rate_hz)
-        for ep in ds.episodes(source):
-            writer.add_episode(ep)
-            if progress:
-                progress(len(ep))
-        writer.finalize()
-    else:
-        tmp.mkdir()
-        entries = []
-        for entry, ep in zip(manifest["episodes"], ds.episodes(source), strict=True):
-            write_episode(tmp / Path(episode_file(entry["index"])).name, ep)
-            entries.append({**entry, "mcap": episode_file(entry["index"])})
-            if progress:
-                progress(len(ep))
-        manifest["episodes"] = entries
-    tmp.rename(root / to)
+    manifest = cast(Manifest, dict(ds.manifest))
+    with atomic_dir(root / to, overwrite=False) as tmp:
+        if to == "lerobot":
+            _write_lerobot(ds, source, tmp, progress)
+        else:
+            manifest["episodes"] = _write_mcap(ds, source, tmp, progress)
     manifest["formats"] = [f for f in FORMATS if f in (*ds.formats, to)]
-    problems = schema_problems(manifest)
-    if problems:
-        raise OscError(problems[0])
-    tmp_manifest = root / ".manifest.json.tmp"
-    tmp_manifest.write_text(dumps_manifest(manifest))
-    os.replace(tmp_manifest, root / "manifest.json")
-    (root / "README.md").write_text(render_dataset_card(manifest))
+    write_manifest(root, manifest)
     return root
+
+
+def _convert_copy(ds: Dataset, source: str, to: str, out: Path, progress: Progress | None) -> Path:
+    """A new dataset at ``out`` with only the ``to`` format, built like a generated one."""
+    m = ds.manifest
+    builder = DatasetBuilder(out, ds.layout, name=out.name, version=m["version"], generator=dict(m["generator"]),
+                             seeds=m["seeds"], robot_model=dict(m["robot_model"]), formats=(to,), resume=False)
+    for i, ep in enumerate(ds.episodes(source)):
+        builder.add_episode(i, ep)
+        if progress:
+            progress(len(ep))
+    return builder.commit(quality=m["quality"], source=m.get("source"))
+
+
+def _write_lerobot(ds: Dataset, source: str, root: Path, progress: Progress | None) -> None:
+    writer = LeRobotWriter(root, ds.layout, robot_type=ds.layout.robot_type, fps=ds.layout.rate_hz)
+    for ep in ds.episodes(source):
+        writer.add_episode(ep)
+        if progress:
+            progress(len(ep))
+    writer.finalize()
+
+
+def _write_mcap(ds: Dataset, source: str, root: Path, progress: Progress | None) -> list[EpisodeEntry]:
+    """One MCAP file per episode under ``root``; returns the manifest's episode entries naming them."""
+    entries: list[EpisodeEntry] = []
+    for entry, ep in zip(ds.manifest["episodes"], ds.episodes(source), strict=True):
+        write_episode(root / Path(episode_file(entry["index"])).name, ep)
+        entries.append({**entry, "mcap": episode_file(entry["index"])})
+        if progress:
+            progress(len(ep))
+    return entries

@@ -15,16 +15,14 @@ from pathlib import Path
 from typing import Any
 
 from .. import __version__
-from ..errors import OscError
+from ..errors import FormatError, OscError
 from ..layout import Episode, Layout, get_layout
-from .atomic import partial_dir, replace_dir
-from .card import render_dataset_card
+from ..progress import Progress
+from .atomic import partial_dir, replace_dir, write_text_atomic
 from .hashing import ContentHasher
 from .lerobot import LeRobotReader, LeRobotWriter, read_lerobot
-from .manifest import SCHEMA_VERSION, read_manifest, write_manifest
-from .mcap_reader import read_episode
-from .mcap_writer import write_episode
-from .topics import topic_table
+from .manifest import SCHEMA_VERSION, EpisodeEntry, Manifest, read_manifest, write_manifest
+from .mcap import read_episode, topic_table, write_episode
 
 FORMATS = ("mcap", "lerobot")
 BUILD_STATE = "build.json"
@@ -85,7 +83,7 @@ class DatasetBuilder:
             if not (resume and same):
                 shutil.rmtree(self.partial)
         (self.partial / "mcap").mkdir(parents=True, exist_ok=True)
-        state_path.write_text(fingerprint)
+        write_text_atomic(state_path, fingerprint)
         self._meta: dict[int, dict[str, Any]] = {}
         self._load_meta()
 
@@ -113,13 +111,11 @@ class DatasetBuilder:
         if not written:
             write_episode(self.episode_path(index), episode)
         info = {"length": len(episode), "task": episode.task, "meta": episode.meta}
-        tmp = self._meta_path(index).with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(info, sort_keys=True))
-        tmp.replace(self._meta_path(index))
+        write_text_atomic(self._meta_path(index), json.dumps(info, sort_keys=True))
         self._meta[index] = info
 
     def commit(self, *, quality: dict[str, Any] | Callable[[list[Episode]], dict[str, Any]] | None = None,
-               source: dict[str, Any] | None = None, progress: Callable[[int], None] | None = None) -> Path:
+               source: dict[str, Any] | None = None, progress: Progress | None = None) -> Path:
         """Write LeRobot, manifest and card, then rename the directory to its final name.
 
         Episode indices must be exactly ``0..n-1``. ``quality`` is a dict of metrics or a function
@@ -133,26 +129,7 @@ class DatasetBuilder:
         if not indices:
             raise OscError(f"cannot commit {self.name}: no episodes")
         hasher = ContentHasher()
-        lerobot_dir = self.partial / "lerobot"
-        if lerobot_dir.exists():
-            shutil.rmtree(lerobot_dir)
-        writer = (LeRobotWriter(lerobot_dir, self.layout, robot_type=self.layout.robot_type,
-                                fps=self.layout.rate_hz) if "lerobot" in self.formats else None)
-        lengths = []
-        kept: list[Episode] = []
-        for i in indices:
-            ep = read_episode(self.episode_path(i), self.layout)
-            ep.task, ep.meta = self._meta[i]["task"], self._meta[i]["meta"]
-            hasher.update(ep)
-            if callable(quality):
-                kept.append(ep)
-            if writer is not None:
-                writer.add_episode(ep)
-            lengths.append(len(ep))
-            if progress:
-                progress(len(ep))
-        if writer is not None:
-            writer.finalize()
+        kept = self._read_back(hasher, keep=callable(quality), progress=progress)
         if callable(quality):
             quality = quality(kept)
             del kept
@@ -161,12 +138,57 @@ class DatasetBuilder:
         if "mcap" not in self.formats:
             shutil.rmtree(self.partial / "mcap")
         (self.partial / BUILD_STATE).unlink()
+        manifest = self._manifest(hasher.hexdigest(), quality or {})
+        if source is not None:
+            manifest["source"] = source
+        write_manifest(self.partial, manifest)
+        replace_dir(self.partial, self.out)
+        return self.out
+
+    def _read_back(self, hasher: ContentHasher, *, keep: bool, progress: Progress | None) -> list[Episode]:
+        """Read every stored episode once: into the hash and (with the lerobot format) the LeRobot copy.
+
+        Returns the episodes when ``keep`` (for a quality function), else nothing.
+        """
+        lerobot_dir = self.partial / "lerobot"
+        if lerobot_dir.exists():
+            shutil.rmtree(lerobot_dir)
+        writer = (LeRobotWriter(lerobot_dir, self.layout, robot_type=self.layout.robot_type,
+                                fps=self.layout.rate_hz) if "lerobot" in self.formats else None)
+        kept: list[Episode] = []
+        for i in sorted(self._meta):
+            ep = read_episode(self.episode_path(i), self.layout, recover=False)
+            if len(ep) != self._meta[i]["length"]:
+                raise FormatError(f"holds {len(ep)} ticks, {self._meta[i]['length']} were written",
+                                  path=self.episode_path(i))
+            ep.task, ep.meta = self._meta[i]["task"], self._meta[i]["meta"]
+            hasher.update(ep)
+            if keep:
+                kept.append(ep)
+            if writer is not None:
+                writer.add_episode(ep)
+            if progress:
+                progress(len(ep))
+        if writer is not None:
+            writer.finalize()
+        return kept
+
+    def _manifest(self, content_hash: str, quality: dict[str, Any]) -> Manifest:
+        indices = sorted(self._meta)
+        lengths = [int(self._meta[i]["length"]) for i in indices]
         rate = self.layout.rate_hz
-        manifest: dict[str, Any] = {
+        episodes: list[EpisodeEntry] = []
+        for i in indices:
+            entry: EpisodeEntry = {"index": i, "length": self._meta[i]["length"], "task": self._meta[i]["task"],
+                                   "meta": self._meta[i]["meta"]}
+            if "mcap" in self.formats:
+                entry["mcap"] = episode_file(i)
+            episodes.append(entry)
+        return {
             "schema_version": SCHEMA_VERSION,
             "name": self.name,
             "version": self.version,
-            "content_hash": hasher.hexdigest(),
+            "content_hash": content_hash,
             "robot": self.layout.robot,
             "robot_type": self.layout.robot_type,
             "rate_hz": rate,
@@ -178,21 +200,11 @@ class DatasetBuilder:
             "counts": {"episodes": len(indices), "frames": int(sum(lengths))},
             "durations": {"total_s": sum(lengths) / rate, "min_episode_s": min(lengths) / rate,
                           "max_episode_s": max(lengths) / rate},
-            "quality": quality or {},
+            "quality": quality,
             "formats": list(self.formats),
             "topics": [{"topic": t.topic, "type": t.msgtype} for t in topic_table(self.layout)],
-            "episodes": [
-                {"index": i, "length": self._meta[i]["length"], "task": self._meta[i]["task"],
-                 "meta": self._meta[i]["meta"], **({"mcap": episode_file(i)} if "mcap" in self.formats else {})}
-                for i in indices
-            ],
+            "episodes": episodes,
         }
-        if source is not None:
-            manifest["source"] = source
-        write_manifest(self.partial, manifest)
-        (self.partial / "README.md").write_text(render_dataset_card(manifest))
-        replace_dir(self.partial, self.out)
-        return self.out
 
 
 def write_dataset(out: str | Path, layout: Layout, episodes: list[Episode], **kwargs: Any) -> Path:
@@ -210,7 +222,7 @@ class Dataset:
 
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root)
-        self.manifest = read_manifest(self.root)
+        self.manifest: Manifest = read_manifest(self.root)
         self.layout = get_layout(self.manifest["robot"])
 
     @property
@@ -238,41 +250,55 @@ class Dataset:
         """The content hash recorded in the manifest."""
         return str(self.manifest["content_hash"])
 
-    def episode_meta(self, index: int) -> dict[str, Any]:
+    def episode_meta(self, index: int) -> EpisodeEntry:
         """The manifest's entry for episode ``index``."""
-        return dict(self.manifest["episodes"][index])
+        return EpisodeEntry(**self.manifest["episodes"][index])
 
-    def episodes(self, source: str | None = None) -> Iterator[Episode]:
-        """All episodes in index order, read from ``source`` (``mcap`` or ``lerobot``; default the first present)."""
+    def _source(self, source: str | None) -> str:
         source = source or self.formats[0]
         if source not in self.formats:
             raise OscError(f"{self.root}: dataset has no {source} copy (formats: {', '.join(self.formats)})")
+        return source
+
+    def _checked(self, entry: EpisodeEntry, ep: Episode, source: str) -> Episode:
+        """``ep`` with the manifest's meta (and, from MCAP, its task), once its length is the manifest's.
+
+        A LeRobot copy keeps the task it stores, so that the content hash checks it.
+        """
+        if len(ep) != entry["length"]:
+            where = self.root / entry["mcap"] if source == "mcap" else self.root / "lerobot"
+            raise FormatError(f"episode {entry['index']} has {len(ep)} ticks, the manifest says {entry['length']}",
+                              path=where)
+        if source == "mcap":
+            ep.task = entry["task"]
+        ep.meta = dict(entry.get("meta", {}))
+        return ep
+
+    def episodes(self, source: str | None = None) -> Iterator[Episode]:
+        """All episodes in index order, read from ``source`` (``mcap`` or ``lerobot``; default the first present).
+
+        A damaged or truncated file raises :class:`FormatError`: inside a dataset nothing is read around.
+        """
+        source = self._source(source)
         entries = self.manifest["episodes"]
         if source == "mcap":
             for entry in entries:
-                ep = read_episode(self.root / entry["mcap"], self.layout)
-                ep.task, ep.meta = entry["task"], dict(entry.get("meta", {}))
-                yield ep
+                yield self._checked(entry, read_episode(self.root / entry["mcap"], self.layout, recover=False), source)
         else:
             for entry, ep in zip(entries, read_lerobot(self.root / "lerobot", self.layout), strict=True):
-                ep.meta = dict(entry.get("meta", {}))
-                yield ep
+                yield self._checked(entry, ep, source)
 
     def episode(self, index: int, source: str | None = None) -> Episode:
         """Episode ``index``."""
         if not 0 <= index < self.num_episodes:
             raise OscError(f"{self.root}: no episode {index} (dataset has {self.num_episodes})")
-        source = source or self.formats[0]
-        if source not in self.formats:
-            raise OscError(f"{self.root}: dataset has no {source} copy (formats: {', '.join(self.formats)})")
+        source = self._source(source)
         entry = self.manifest["episodes"][index]
         if source == "mcap":
-            ep = read_episode(self.root / entry["mcap"], self.layout)
-            ep.task = entry["task"]
+            ep = read_episode(self.root / entry["mcap"], self.layout, recover=False)
         else:
             ep = LeRobotReader(self.root / "lerobot", self.layout).read_episode(index)
-        ep.meta = dict(entry.get("meta", {}))
-        return ep
+        return self._checked(entry, ep, source)
 
 
 def open_dataset(path: str | Path) -> Dataset:

@@ -27,6 +27,7 @@ it; messages are read with rosbags' ``AnyReader`` and resampled to the layout's 
 
 from __future__ import annotations
 
+import struct
 import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -34,13 +35,22 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import zstandard
 from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.rosbag1 import ReaderError as Rosbag1Error
+from rosbags.rosbag2 import ReaderError as Rosbag2Error
+from rosbags.serde import SerdeError
+from rosbags.typesys import TypesysError
 
 from ..errors import DataError, FormatError, OscError
 from ..layout import Episode, Layout, get_layout
 from .msgtypes import typestore
 
 _VECTOR_KEYS = (("x", "y", "z", "w"), ("x", "y", "z"))
+#: What rosbags' readers raise on damaged bytes: their own errors, and those of the parsing below them
+#: (struct, index and value errors; decompression; asserts on record sizes in its MCAP storage).
+_DAMAGED = (AnyReaderError, Rosbag1Error, Rosbag2Error, SerdeError, TypesysError, struct.error, IndexError,
+            ValueError, EOFError, KeyError, AssertionError, zstandard.ZstdError)
 
 
 @dataclass(frozen=True)
@@ -78,19 +88,19 @@ def load_mapping(path: str | Path) -> ImportMapping:
     try:
         raw = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
-        raise FormatError(f"{path}: not valid TOML ({exc})") from None
+        raise FormatError(f"not valid TOML ({exc})", path=path) from None
     if "robot" not in raw:
-        raise FormatError(f"{path}: mapping must name the robot (robot = \"a1\" or \"panda\")")
+        raise FormatError("mapping must name the robot (robot = \"a1\" or \"panda\")", path=path)
     layout = get_layout(str(raw["robot"]))
     time = raw.get("time", "header")
     if time not in ("header", "log"):
-        raise FormatError(f"{path}: time must be \"header\" or \"log\", not {time!r}")
+        raise FormatError(f"time must be \"header\" or \"log\", not {time!r}", path=path)
     sources = []
     for name, spec in raw.get("fields", {}).items():
         if name not in layout:
-            raise FormatError(f"{path}: field {name!r} is not in the {layout.robot} layout")
+            raise FormatError(f"field {name!r} is not in the {layout.robot} layout", path=path)
         if "topic" not in spec or "field" not in spec:
-            raise FormatError(f"{path}: fields.{name} needs both topic and field")
+            raise FormatError(f"fields.{name} needs both topic and field", path=path)
         paths = (spec["field"],) if isinstance(spec["field"], str) else tuple(spec["field"])
         names = tuple(spec["names"]) if "names" in spec else None
         sources.append(FieldSource(name, spec["topic"], paths, spec.get("order_by"), names,
@@ -98,11 +108,11 @@ def load_mapping(path: str | Path) -> ImportMapping:
     defaults = dict(raw.get("defaults", {}))
     for name in defaults:
         if name not in layout:
-            raise FormatError(f"{path}: default for {name!r}, which is not in the {layout.robot} layout")
+            raise FormatError(f"default for {name!r}, which is not in the {layout.robot} layout", path=path)
     covered = {s.field for s in sources} | set(defaults)
     missing = [n for n in layout.names if n not in covered]
     if missing:
-        raise FormatError(f"{path}: mapping gives no source or default for field(s) {', '.join(missing)}")
+        raise FormatError(f"mapping gives no source or default for field(s) {', '.join(missing)}", path=path)
     return ImportMapping(layout, tuple(sources), defaults, time)
 
 
@@ -139,32 +149,37 @@ def _stamp_ns(msg: Any) -> int | None:
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
+def _said(exc: BaseException) -> str:
+    """What a reader's exception says, or its type where it says nothing."""
+    return str(exc) or type(exc).__name__
+
+
 def _read_topics(paths: Sequence[Path], mapping: ImportMapping) -> dict[str, list[tuple[int, Any]]]:
     """Deserialised messages per mapped topic with their chosen timestamps."""
     try:
         reader = AnyReader(list(paths), default_typestore=typestore())
         reader.open()
-    except (AnyReaderError, FileNotFoundError) as exc:
-        raise FormatError(f"{', '.join(map(str, paths))}: cannot open as a rosbag ({exc})") from None
+    except (*_DAMAGED, FileNotFoundError) as exc:
+        raise FormatError(f"cannot open as a rosbag ({_said(exc)})", path=", ".join(map(str, paths))) from None
     try:
         present = {c.topic for c in reader.connections}
         missing = [t for t in mapping.topics if t not in present]
         if missing:
-            raise FormatError(f"{paths[0]}: topic(s) {', '.join(missing)} named in the mapping are not in the log "
-                              f"(it has {', '.join(sorted(present)) or 'no topics'})")
+            raise FormatError(f"topic(s) {', '.join(missing)} named in the mapping are not in the log "
+                              f"(it has {', '.join(sorted(present)) or 'no topics'})", path=paths[0])
         conns = [c for c in reader.connections if c.topic in mapping.topics]
         out: dict[str, list[tuple[int, Any]]] = {t: [] for t in mapping.topics}
         for conn, log_time, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
             stamp = _stamp_ns(msg) if mapping.time == "header" else None
             out[conn.topic].append((log_time if stamp is None else stamp, msg))
-    except AnyReaderError as exc:
-        raise FormatError(f"{paths[0]}: {exc}") from None
+    except _DAMAGED as exc:
+        raise FormatError(f"damaged log: {_said(exc)}", path=paths[0]) from None
     finally:
         reader.close()
     for topic, msgs in out.items():
         if not msgs:
-            raise FormatError(f"{paths[0]}: topic {topic} has no messages")
+            raise FormatError(f"topic {topic} has no messages", path=paths[0])
         msgs.sort(key=lambda m: m[0])
     return out
 
@@ -181,6 +196,9 @@ def _field_series(source: FieldSource, msgs: list[tuple[int, Any]], layout: Layo
         except AttributeError as exc:
             raise FormatError(f"topic {source.topic}: message has no field {'/'.join(source.paths)!r} "
                               f"({exc})") from None
+        except ValueError as exc:  # sequences of differing lengths
+            raise DataError(f"topic {source.topic}: {'/'.join(source.paths)} of the message at {t} ns is not "
+                            f"an array of numbers ({exc})") from None
         if source.order_by:
             names = [str(n) for n in _walk(msg, source.order_by.split("."))]
             if wanted and names != wanted:

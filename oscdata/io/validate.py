@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 
 from ..errors import OscError
+from ..progress import Progress
 from .dataset import Dataset
 from .hashing import ContentHasher
 from .lerobot import validate_lerobot
-from .mcap_reader import check_mcap
+from .mcap import check_mcap
 
 
-def validate_dataset(path: str | Path, progress: Callable[[int], None] | None = None) -> list[str]:
+def validate_dataset(path: str | Path, progress: Progress | None = None) -> list[str]:
     """One line per problem found in the dataset at ``path`` (empty when it is valid).
 
     Checks the manifest against its schema and the code's layout, every MCAP file's integrity
@@ -53,9 +53,7 @@ def validate_dataset(path: str | Path, progress: Callable[[int], None] | None = 
     for source in ds.formats:
         hasher = ContentHasher()
         try:
-            for i, ep in enumerate(ds.episodes(source)):
-                if len(ep) != entries[i]["length"]:
-                    problems.append(f"{source} episode {i}: {len(ep)} frames, manifest says {entries[i]['length']}")
+            for ep in ds.episodes(source):  # raises where an episode's length is not the manifest's
                 hasher.update(ep)
                 if progress:
                     progress(len(ep))

@@ -109,7 +109,7 @@ def _init_trot_worker(config: Any, ticks: Any) -> None:
 
 def _trot_episode(plan: Any, path: str) -> Episode:
     """Simulate one planned episode and write its MCAP file (in a worker process, or in this one)."""
-    from ..io.mcap_writer import write_episode
+    from ..io.mcap import write_episode
     from .trot_rollout import simulate_trot_episode
 
     ep = simulate_trot_episode(plan.seed, plan.ticks, _TrotWorker.config, _TrotWorker.on_ticks, plan.index)

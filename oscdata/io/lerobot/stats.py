@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import DataError
-from .lerobot_features import STAT_KEYS
+from ...errors import DataError
+from .features import STAT_KEYS
 
 NUM_BINS = 5000
 QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)
@@ -133,7 +133,3 @@ def stats_to_json(stats: dict[str, Stats]) -> dict[str, dict[str, Any]]:
     """Stats as JSON-able nested lists, keys in ``STAT_KEYS`` order."""
     return {feat: {k: np.asarray(s[k]).tolist() for k in STAT_KEYS} for feat, s in stats.items()}
 
-
-def stats_from_json(data: dict[str, dict[str, Any]]) -> dict[str, Stats]:
-    """Stats read from ``stats.json`` (or an episodes row) as numpy arrays."""
-    return {feat: {k: np.asarray(v) for k, v in s.items()} for feat, s in data.items()}

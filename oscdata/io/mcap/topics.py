@@ -16,10 +16,10 @@ from functools import cached_property
 
 import numpy as np
 
-from ..errors import DataError
-from ..layout import Episode, Field, Layout
+from ...errors import DataError
+from ...layout import Episode, Field, Layout
+from ..msgtypes import PACKAGE, msg_class, typestore
 from .cdr import FixedLayout
-from .msgtypes import PACKAGE, msg_class, typestore
 
 XYZ = ("x", "y", "z")
 XYZW = ("x", "y", "z", "w")
@@ -29,6 +29,8 @@ LATENT_TOPIC = "/latent"
 LATENT_TYPE = f"{PACKAGE}/msg/LatentState"
 #: Stamps must stay below this: ``builtin_interfaces/Time`` holds int32 seconds.
 MAX_STAMP_NS = 2**31 * 1_000_000_000
+#: Name of the metadata record that describes an episode file's episode (robot, rate, task, meta).
+EPISODE_METADATA = "oscdata.episode"
 
 
 @dataclass(frozen=True)

@@ -20,10 +20,7 @@ from rosbags.interfaces import Nodetype
 from rosbags.serde.utils import SIZEMAP, align, align_after
 from rosbags.typesys.store import Typestore
 
-from ..errors import DataError, FormatError
-
-#: CDR encapsulation header: representation id CDR_LE, options 0.
-ENCAPSULATION_LE = b"\x00\x01\x00\x00"
+from ...errors import DataError, FormatError
 
 #: numpy dtype of each CDR primitive (little-endian).
 PRIMITIVE_DTYPES: dict[str, str] = {

@@ -10,10 +10,8 @@ built for many messages at once with one structured-array fill per batch; every 
 from __future__ import annotations
 
 import json
-import os
-import struct
 import zlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cache
 from io import StringIO
@@ -41,22 +39,29 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2.metadata import dump_qos_v9
 from ruamel.yaml import YAML
 
-from .. import __version__
-from ..errors import DataError
-from ..layout import Episode
-from .msgtypes import schema_text
-from .topics import TopicData, episode_topics
+from ... import __version__
+from ...errors import DataError
+from ...layout import Episode
+from ..atomic import atomic_file
+from ..msgtypes import schema_text
+from .records import (
+    FOOTER_CRC_COVERS,
+    INDEX_ENTRY,
+    MAGIC,
+    MESSAGE_HEAD,
+    MESSAGE_HEADER,
+    MESSAGE_INDEX_FIELDS,
+    PREFIX,
+    PROFILE,
+)
+from .topics import EPISODE_METADATA, TopicData, episode_topics
 
-MAGIC = b"\x89MCAP0\r\n"
-PROFILE = "ros2"
 LIBRARY = f"oscdata-{__version__}"
 #: Uncompressed bytes of message records per chunk (at most; a chunk holds whole ticks).
 CHUNK_SIZE = 1 << 20
-#: Name of the metadata record that describes the episode (robot, rate, task, meta).
-EPISODE_METADATA = "oscdata.episode"
-#: Bytes of a message record before its payload: opcode, length, channel id, sequence, log and publish time.
-MESSAGE_HEADER = 1 + 8 + 2 + 4 + 8 + 8
 _BATCH_BYTES = 16 << 20
+#: The message header fields a writer fills per message: column name -> field of ``MESSAGE_HEAD``.
+_STAMPED = {"sequence": "seq", "log_time": "log", "publish_time": "pub"}
 _INFINITE = QosTime(9223372036, 854775807)
 
 
@@ -107,13 +112,16 @@ class _ChannelPlan:
         self.data = data
         self.layout = data.spec.layout
         self.size = MESSAGE_HEADER + self.layout.size
-        head = struct.pack("<BQHIQQ", Opcode.MESSAGE, self.size - 9, cid, 0, 0, 0)
-        self.template = np.concatenate([np.frombuffer(head, dtype=np.uint8), self.layout.template])
+        head = np.zeros(1, dtype=MESSAGE_HEAD)
+        head["op"], head["length"], head["cid"] = Opcode.MESSAGE, self.size - PREFIX.size, cid
+        self.template = np.concatenate([head.view(np.uint8), self.layout.template])
 
     def parts(self, base: int, prefix: str) -> tuple[list[str], list, list[int]]:
+        """Names, formats and offsets of the varying parts of this channel's records at ``base`` of a row."""
         names, formats, offsets = self.layout.dtype_parts(base + MESSAGE_HEADER, prefix)
-        return ([prefix + "sequence", prefix + "log_time", prefix + "publish_time", *names],
-                ["<u4", "<u8", "<u8", *formats], [base + 11, base + 15, base + 23, *offsets])
+        head = [MESSAGE_HEAD.fields[field] for field in _STAMPED.values()]
+        return ([prefix + name for name in _STAMPED] + names, [dtype for dtype, _ in head] + formats,
+                [base + at for _, at in head] + offsets)
 
     def fill(self, out: np.ndarray, prefix: str, start: int, stop: int) -> None:
         stamps = self.data.stamps_ns[start:stop]
@@ -144,14 +152,15 @@ class _ChunkData:
 
 def _message_index(cid: int, times: np.ndarray, offsets: np.ndarray) -> bytes:
     """A MessageIndex record (same bytes as ``mcap.records.MessageIndex.write``)."""
-    entries = np.empty((len(times), 2), dtype="<u8")
-    entries[:, 0] = times
-    entries[:, 1] = offsets
+    entries = np.empty(len(times), dtype=INDEX_ENTRY)
+    entries["log_time"] = times
+    entries["offset"] = offsets
     body = entries.tobytes()
-    return struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + len(body), cid, len(body)) + body
+    return (PREFIX.pack(Opcode.MESSAGE_INDEX, MESSAGE_INDEX_FIELDS.size + len(body))
+            + MESSAGE_INDEX_FIELDS.pack(cid, len(body)) + body)
 
 
-def _regular_chunks(plans: list[_ChannelPlan], chunk_size: int):
+def _regular_chunks(plans: list[_ChannelPlan], chunk_size: int) -> Iterator[_ChunkData]:
     """Chunks for channels sharing one clock: each tick holds one message of every channel, in channel order."""
     bases = np.cumsum([0] + [p.size for p in plans])
     tick = int(bases[-1])
@@ -185,7 +194,7 @@ def _regular_chunks(plans: list[_ChannelPlan], chunk_size: int):
             yield _ChunkData(flat[(c - a) * tick:(d - a) * tick], int(times[0]), int(times[-1]), index)
 
 
-def _general_chunks(plans: list[_ChannelPlan], chunk_size: int):
+def _general_chunks(plans: list[_ChannelPlan], chunk_size: int) -> Iterator[_ChunkData]:
     """Chunks for channels on different clocks: messages merged by log time (ties in channel order)."""
     times = np.concatenate([p.data.stamps_ns for p in plans])
     chan = np.concatenate([np.full(len(p.data), i, dtype=np.int64) for i, p in enumerate(plans)])
@@ -231,14 +240,8 @@ def write_topics(path: str | Path, topics: Sequence[TopicData], *,
     if chunk_size < 1:
         raise DataError(f"chunk_size must be positive, got {chunk_size}")
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            result = _write(fh, topics, dict(metadata or {}), chunk_size, compression_level)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_file(path) as tmp, open(tmp, "wb") as fh:
+        result = _write(fh, topics, dict(metadata or {}), chunk_size, compression_level)
     result.path = path
     return result
 
@@ -260,13 +263,8 @@ def write_episode(path: str | Path, episode: Episode, extra: Sequence[TopicData]
                         chunk_size=chunk_size, compression_level=compression_level)
 
 
-def _write(fh: BinaryIO, topics: list[TopicData], metadata: dict[str, Mapping[str, str]],
-           chunk_size: int, level: int) -> WriteResult:
-    sink = _Sink(fh)
-    sink.write(MAGIC)
-    rb = RecordBuilder()
-    Header(profile=PROFILE, library=LIBRARY).write(rb)
-
+def _definitions(topics: list[TopicData]) -> tuple[dict[str, Schema], list[Channel]]:
+    """One schema per message type and one channel per topic, ids in topic order."""
     schemas: dict[str, Schema] = {}
     channels: list[Channel] = []
     for i, t in enumerate(topics):
@@ -277,10 +275,77 @@ def _write(fh: BinaryIO, topics: list[TopicData], metadata: dict[str, Mapping[st
         qos = offered_qos_profiles(100 if t.spec.topic == "/tf" else 10)
         channels.append(Channel(id=i + 1, topic=t.spec.topic, message_encoding="cdr",
                                 schema_id=schemas[msgtype].id, metadata={"offered_qos_profiles": qos}))
-    for s in schemas.values():
-        s.write(rb)
-    for c in channels:
-        c.write(rb)
+    return schemas, channels
+
+
+def _chunks(topics: list[TopicData], chunk_size: int) -> Iterator[_ChunkData]:
+    plans = [_ChannelPlan(i + 1, t) for i, t in enumerate(topics) if len(t)]
+    if not plans:
+        return iter(())
+    if all(len(p.data) == len(plans[0].data) and np.array_equal(p.data.stamps_ns, plans[0].data.stamps_ns)
+           for p in plans):
+        return _regular_chunks(plans, chunk_size)
+    return _general_chunks(plans, chunk_size)
+
+
+def _write_chunk(sink: _Sink, rb: RecordBuilder, chunk: _ChunkData, compressor: zstandard.ZstdCompressor
+                 ) -> ChunkIndex:
+    """The chunk record and its message indexes; returns the chunk's index entry."""
+    compressed = compressor.compress(chunk.records)
+    Chunk(compression="zstd", data=compressed, message_start_time=chunk.start, message_end_time=chunk.end,
+          uncompressed_crc=zlib.crc32(chunk.records), uncompressed_size=len(chunk.records)).write(rb)
+    record = rb.end()
+    chunk_start = sink.pos
+    sink.write(record)
+    index_start = pos = sink.pos
+    offsets: dict[int, int] = {}
+    parts: list[bytes] = []
+    for cid in sorted(chunk.index):
+        part = _message_index(cid, *chunk.index[cid])
+        offsets[cid] = pos
+        pos += len(part)
+        parts.append(part)
+    sink.write(b"".join(parts))
+    return ChunkIndex(message_start_time=chunk.start, message_end_time=chunk.end, chunk_start_offset=chunk_start,
+                      chunk_length=len(record), message_index_offsets=offsets, message_index_length=pos - index_start,
+                      compression="zstd", compressed_size=len(compressed), uncompressed_size=len(chunk.records))
+
+
+def _write_summary(sink: _Sink, groups: Sequence[tuple[Opcode, Sequence]]) -> None:
+    """The summary (each group of records, then their summary offsets), the footer and the closing magic."""
+    summary_start = sink.pos
+    summary = RecordBuilder()
+    offsets: list[SummaryOffset] = []
+    for opcode, records in groups:
+        start = summary.count
+        for r in records:
+            r.write(summary)
+        if records:
+            offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
+                                         group_length=summary.count - start))
+    summary_offset_start = summary_start + summary.count
+    for o in offsets:
+        o.write(summary)
+    data = summary.end()
+    rb = RecordBuilder()
+    # the summary CRC covers the footer up to the CRC itself
+    Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=0).write(rb)
+    crc = zlib.crc32(rb.end()[:FOOTER_CRC_COVERS], zlib.crc32(data))
+    sink.write(data)
+    Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc).write(rb)
+    sink.write(rb.end())
+    sink.write(MAGIC)
+
+
+def _write(fh: BinaryIO, topics: list[TopicData], metadata: dict[str, Mapping[str, str]],
+           chunk_size: int, level: int) -> WriteResult:
+    sink = _Sink(fh)
+    sink.write(MAGIC)
+    rb = RecordBuilder()
+    Header(profile=PROFILE, library=LIBRARY).write(rb)
+    schemas, channels = _definitions(topics)
+    for record in [*schemas.values(), *channels]:
+        record.write(rb)
     sink.write(rb.end())
 
     metadata_indexes: list[MetadataIndex] = []
@@ -291,40 +356,8 @@ def _write(fh: BinaryIO, topics: list[TopicData], metadata: dict[str, Mapping[st
         sink.write(record)
         metadata_indexes.append(MetadataIndex(offset=start, length=len(record), name=name))
 
-    plans = [_ChannelPlan(i + 1, t) for i, t in enumerate(topics) if len(t)]
-    shared_clock = bool(plans) and all(len(p.data) == len(plans[0].data)
-                                       and np.array_equal(p.data.stamps_ns, plans[0].data.stamps_ns) for p in plans)
-    if not plans:
-        chunks = iter(())
-    elif shared_clock:
-        chunks = _regular_chunks(plans, chunk_size)
-    else:
-        chunks = _general_chunks(plans, chunk_size)
-
     compressor = zstandard.ZstdCompressor(level=level)
-    chunk_indexes: list[ChunkIndex] = []
-    for chunk in chunks:
-        compressed = compressor.compress(chunk.records)
-        Chunk(compression="zstd", data=compressed, message_start_time=chunk.start, message_end_time=chunk.end,
-              uncompressed_crc=zlib.crc32(chunk.records), uncompressed_size=len(chunk.records)).write(rb)
-        record = rb.end()
-        chunk_start = sink.pos
-        sink.write(record)
-        index_start = sink.pos
-        offsets: dict[int, int] = {}
-        parts: list[bytes] = []
-        pos = index_start
-        for cid in sorted(chunk.index):
-            part = _message_index(cid, *chunk.index[cid])
-            offsets[cid] = pos
-            pos += len(part)
-            parts.append(part)
-        sink.write(b"".join(parts))
-        chunk_indexes.append(ChunkIndex(
-            message_start_time=chunk.start, message_end_time=chunk.end, chunk_start_offset=chunk_start,
-            chunk_length=len(record), message_index_offsets=offsets, message_index_length=pos - index_start,
-            compression="zstd", compressed_size=len(compressed), uncompressed_size=len(chunk.records)))
-
+    chunk_indexes = [_write_chunk(sink, rb, chunk, compressor) for chunk in _chunks(topics, chunk_size)]
     DataEnd(data_section_crc=sink.crc).write(rb)
     sink.write(rb.end())
 
@@ -336,33 +369,8 @@ def _write(fh: BinaryIO, topics: list[TopicData], metadata: dict[str, Mapping[st
         message_start_time=min((int(s[0]) for s in stamped), default=0),
         message_end_time=max((int(s[-1]) for s in stamped), default=0),
         channel_message_counts=counts)
-
-    summary_start = sink.pos
-    summary = RecordBuilder()
-    groups: list[SummaryOffset] = []
-
-    def group(opcode: Opcode, records: Sequence) -> None:
-        start = summary.count
-        for r in records:
-            r.write(summary)
-        if records:
-            groups.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
-                                        group_length=summary.count - start))
-
-    group(Opcode.SCHEMA, list(schemas.values()))
-    group(Opcode.CHANNEL, channels)
-    group(Opcode.STATISTICS, [statistics])
-    group(Opcode.CHUNK_INDEX, chunk_indexes)
-    group(Opcode.METADATA_INDEX, metadata_indexes)
-    summary_offset_start = summary_start + summary.count
-    for g in groups:
-        g.write(summary)
-    data = summary.end()
-    crc = zlib.crc32(data)
-    crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), crc)
-    sink.write(data)
-    Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc).write(rb)
-    sink.write(rb.end())
-    sink.write(MAGIC)
+    _write_summary(sink, [(Opcode.SCHEMA, list(schemas.values())), (Opcode.CHANNEL, channels),
+                          (Opcode.STATISTICS, [statistics]), (Opcode.CHUNK_INDEX, chunk_indexes),
+                          (Opcode.METADATA_INDEX, metadata_indexes)])
     return WriteResult(Path(), statistics.message_count, len(chunk_indexes), sink.pos,
                        {c.topic: counts[c.id] for c in channels})
