@@ -47,6 +47,21 @@ def test_truncated_mcap_in_dataset(tmp_path: Path) -> None:
                for line in r.output.splitlines())
 
 
+def test_damaged_mcap_in_dataset_convert_and_train(tmp_path: Path) -> None:
+    root = _dataset(tmp_path)
+    f = root / "mcap" / "episode_000001.mcap"
+    raw = bytearray(f.read_bytes())
+    raw[len(raw) // 2] ^= 0x10  # inside the compressed records of the only chunk
+    f.write_bytes(bytes(raw))
+    out = tmp_path / "copy"
+    for args in (["dataset", "convert", str(root), "--to", "lerobot", "--out", str(out)],
+                 ["train", str(root), "--epochs", "1", "--out", str(tmp_path / "models")]):
+        r = runner.invoke(app, args)
+        _one_line_error(r, "episode_000001.mcap: damaged chunk record (opcode 0x06) at byte")
+        assert len([line for line in r.stderr.splitlines() if line.startswith("error:")]) == 1, r.stderr
+    assert not out.exists() and not (tmp_path / ".copy.partial").exists()
+
+
 def test_truncated_mcap_import_recovers_or_says_where(tmp_path: Path) -> None:
     f = tmp_path / "run.mcap"
     write_episode(f, random_episode(QUADRUPED, 4000, seed=1))

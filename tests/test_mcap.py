@@ -13,7 +13,7 @@ from mcap.writer import Writer
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from oscdata.errors import DataError, FormatError, RecordError
+from oscdata.errors import DataError, FormatError, RecordError, TopicError
 from oscdata.io.mcap import (
     McapFile,
     McapRecoveryWarning,
@@ -248,6 +248,46 @@ def test_corruption_is_reported(tmp_path: Path, quad_file: Path) -> None:
     assert (err.value.path, err.value.offset, err.value.opcode, err.value.kind) == (path, chunk.offset, 6, "chunk")
 
 
+def test_damaged_summary_is_read_around_or_refused(tmp_path: Path, quad: Episode, quad_file: Path) -> None:
+    data = bytearray(quad_file.read_bytes())
+    with McapFile(quad_file) as f:
+        summary = f.footer_offset - 1  # the last byte of the summary: inside its summary offsets
+    data[summary] ^= 0x01
+    path = tmp_path / "summary.mcap"
+    path.write_bytes(bytes(data))
+    assert "summary CRC mismatch" in check_mcap(path)
+    with pytest.warns(McapRecoveryWarning, match="summary CRC mismatch; scanned the data section"):
+        assert read_episode(path, QUADRUPED).equals(quad)
+    with pytest.raises(FormatError, match="summary CRC mismatch"):
+        read_episode(path, QUADRUPED, recover=False)
+
+
+def test_nothing_to_recover_is_an_error(tmp_path: Path, quad_file: Path) -> None:
+    data = quad_file.read_bytes()
+    with McapFile(quad_file) as f:
+        first = f.chunks[0].offset
+    path = tmp_path / "head.mcap"
+    path.write_bytes(data[:first + 5])  # definitions and metadata, then the first chunk's prefix cut off
+    with pytest.raises(RecordError, match=f"at byte {first}: record cut off") as err:
+        read_columns(path)
+    assert err.value.offset == first
+
+
+def test_shortened_message_index_is_caught(tmp_path: Path, quad_file: Path) -> None:
+    data = bytearray(quad_file.read_bytes())
+    with McapFile(quad_file) as f:
+        at = next(iter(f.chunks[0].index_offsets.values()))  # the message index of channel 1 in chunk 0
+    entries = at + 9 + 2  # record prefix, channel id: the byte length of the entries
+    n = int.from_bytes(data[entries:entries + 4], "little")
+    data[entries:entries + 4] = (n - 16).to_bytes(4, "little")  # one entry fewer, record length unchanged
+    path = tmp_path / "index.mcap"
+    path.write_bytes(bytes(data))
+    with pytest.raises(FormatError, match="the message indexes list 1499 messages on /joint_states, the statistics "
+                                          "say 1500"):
+        read_columns(path)
+    assert any("1 message(s) missing from the message index" in p for p in check_mcap(path))
+
+
 def test_statistics_mismatch_is_reported(tmp_path: Path, quad: Episode) -> None:
     path = tmp_path / "x.mcap"
     write_episode(path, quad.slice(0, 10))
@@ -324,8 +364,9 @@ def test_layout_mismatches(tmp_path: Path, quad: Episode) -> None:
         read_episode(path, ARM)
 
     _write_variant(path, short, drop="/feet")
-    with pytest.raises(FormatError, match="topic /feet is missing"):
+    with pytest.raises(TopicError, match="topic /feet is missing") as err:
         read_episode(path, QUADRUPED)
+    assert (err.value.path, err.value.topic) == (path, "/feet")
 
     wrong = TopicData(_vector3("/base/pose", QUADRUPED.field("base_pos"), ""), {"base_pos": short.data["base_pos"]},
                       short.stamps_ns())

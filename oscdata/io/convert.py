@@ -47,11 +47,15 @@ def _convert_copy(ds: Dataset, source: str, to: str, out: Path, progress: Progre
     m = ds.manifest
     builder = DatasetBuilder(out, ds.layout, name=out.name, version=m["version"], generator=dict(m["generator"]),
                              seeds=m["seeds"], robot_model=dict(m["robot_model"]), formats=(to,), resume=False)
-    for i, ep in enumerate(ds.episodes(source)):
-        builder.add_episode(i, ep)
-        if progress:
-            progress(len(ep))
-    return builder.commit(quality=m["quality"], source=m.get("source"))
+    try:
+        for i, ep in enumerate(ds.episodes(source)):
+            builder.add_episode(i, ep)
+            if progress:
+                progress(len(ep))
+        return builder.commit(quality=m["quality"], source=m.get("source"))
+    except BaseException:
+        builder.discard()  # a copy is made in one go: nothing to resume
+        raise
 
 
 def _write_lerobot(ds: Dataset, source: str, root: Path, progress: Progress | None) -> None:

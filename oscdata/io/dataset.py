@@ -96,6 +96,10 @@ class DatasetBuilder:
             if (self.partial / episode_file(index)).is_file():
                 self._meta[index] = json.loads(p.read_text())
 
+    def discard(self) -> None:
+        """Give up this build: remove the partial directory (nothing is left to resume)."""
+        shutil.rmtree(self.partial, ignore_errors=True)
+
     def completed(self) -> set[int]:
         """Indices of episodes already stored (from this build or a resumed one)."""
         return set(self._meta)

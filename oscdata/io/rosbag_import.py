@@ -44,6 +44,7 @@ from rosbags.typesys import TypesysError
 
 from ..errors import DataError, FormatError, OscError
 from ..layout import Episode, Layout, get_layout
+from .mcap import check_mcap
 from .msgtypes import typestore
 
 _VECTOR_KEYS = (("x", "y", "z", "w"), ("x", "y", "z"))
@@ -154,8 +155,20 @@ def _said(exc: BaseException) -> str:
     return str(exc) or type(exc).__name__
 
 
+def _check_mcap_files(paths: Sequence[Path]) -> None:
+    """Refuse damaged MCAP files (given, or in a rosbag2 directory) before rosbags reads them: its
+    reader trusts record lengths (a damaged one makes it allocate that many bytes)."""
+    for path in paths:
+        for f in [path] if path.suffix == ".mcap" else sorted(path.glob("*.mcap")) if path.is_dir() else []:
+            problems = check_mcap(f)
+            if problems:
+                more = f" (and {len(problems) - 1} more problems)" if len(problems) > 1 else ""
+                raise FormatError(f"damaged MCAP: {problems[0]}{more}", path=f)
+
+
 def _read_topics(paths: Sequence[Path], mapping: ImportMapping) -> dict[str, list[tuple[int, Any]]]:
     """Deserialised messages per mapped topic with their chosen timestamps."""
+    _check_mcap_files(paths)
     try:
         reader = AnyReader(list(paths), default_typestore=typestore())
         reader.open()

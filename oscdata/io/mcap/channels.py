@@ -151,8 +151,9 @@ class ChannelReader:
         if (heads["op"] != Opcode.MESSAGE).any() or (heads["cid"] != self.cid).any() \
                 or (heads["log"].astype(np.int64) != times).any():
             raise self._index_error(chunk_at, f"does not point at the messages of {self.channel.topic}")
-        if (heads["length"].astype(np.int64) + PREFIX.size + offsets > len(data)).any():
-            bad = int(offsets[np.argmax(heads["length"].astype(np.int64) + PREFIX.size + offsets > len(data))])
+        room = (len(data) - PREFIX.size - offsets).astype(np.uint64)  # offsets leave room for a message header
+        if (heads["length"] > room).any():
+            bad = int(offsets[np.argmax(heads["length"] > room)])
             raise damaged(self.path, bad, "it runs past the end of its chunk", Opcode.MESSAGE, chunk=chunk_at)
         span = slice(self.filled, self.filled + m)
         self.log[span] = heads["log"]

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...errors import TopicError
+from ...errors import FormatError, TopicError
 from .channels import ChannelReader, Fallback, RawChannel
 from .chunks import MessageIndex
 from .file import McapFile
@@ -76,6 +76,8 @@ def _read_once(f: McapFile, cids: list[int], start_ns: int | None, end_ns: int |
     loose = loose[(loose[:, 1] >= lo) & (loose[:, 1] < hi)]
     for cid in cids:
         totals[cid] += int((loose[:, 0] == cid).sum())
+    if start_ns is None and end_ns is None:
+        _check_totals(f, totals)
     store = f.typestore()
     readers = {cid: ChannelReader(f, cid, store, cid in generic, totals[cid]) for cid in cids}
     for chunk in chunks:
@@ -90,6 +92,17 @@ def _read_once(f: McapFile, cids: list[int], start_ns: int | None, end_ns: int |
             readers[cid].add(whole, mine[:, 2], mine[:, 1], None)
         del whole
     return {cid: r.result() for cid, r in readers.items()}
+
+
+def _check_totals(f: McapFile, totals: dict[int, int]) -> None:
+    """The message indexes of a whole, complete file must list as many messages as its statistics count."""
+    if not f.complete or f.statistics is None:
+        return
+    stated = f.statistics.channel_message_counts
+    for cid, n in totals.items():
+        if n != stated.get(cid, 0):
+            raise FormatError(f"the message indexes list {n} messages on {f.channels[cid].topic}, the statistics "
+                              f"say {stated.get(cid, 0)}", path=f.path)
 
 
 def read_raw(f: McapFile, cids: list[int], start_ns: int | None = None, end_ns: int | None = None

@@ -84,7 +84,7 @@ class McapFile:
         try:
             self._open()
             if self.notes and not recover:
-                raise FormatError(self.notes[0])
+                raise FormatError(self.notes[0], path=self.path)
         except BaseException:
             self.close()
             raise
@@ -222,11 +222,14 @@ class McapFile:
         for c in chunks:
             if not c.index_offsets:
                 c.index_offsets = None
-        if broke is not None and chunks:
-            # the message indexes after the last chunk may be cut short
+        if (broke is not None or truncated) and chunks:
+            # the message indexes after the last chunk may be cut short: rebuild them from its records
             chunks[-1].index_offsets = None
         self.chunks = chunks
         self._definitions_from_chunks()
+        if (broke is not None or truncated) and not chunks and not self.loose:
+            # nothing before the damage to recover
+            raise broke or damaged(self.path, pos, f"file ends at byte {self.size} before any chunk or message")
         if broke is not None:
             self.complete = False
             self.notes.append(f"{self.path}: truncated or damaged MCAP: records break at byte {broke.offset} of "

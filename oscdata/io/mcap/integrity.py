@@ -275,7 +275,8 @@ class _ChunkRecords:
     def _heads(self, cids: np.ndarray, ts: np.ndarray, offs: np.ndarray) -> np.ndarray:
         """Check that the entries point at the messages they name; returns where each record ends."""
         heads = self.buf[offs[:, None] + np.arange(MESSAGE_HEADER)].view(MESSAGE_HEAD)[:, 0]
-        ends = offs + PREFIX.size + heads["length"].astype(np.int64)
+        # a damaged length may not fit int64: clip it to the chunk, which still runs past its end
+        ends = offs + PREFIX.size + np.minimum(heads["length"], len(self.data)).astype(np.int64)
         for what, bad in (("a non-message record", heads["op"] != Opcode.MESSAGE),
                           ("a message of another channel", heads["cid"] != cids),
                           ("a message with another log time", heads["log"].astype(np.int64) != ts),

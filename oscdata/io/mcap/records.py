@@ -90,14 +90,20 @@ def damaged(path: str | Path, offset: int, problem: str, opcode: int | None = No
 
 def read_prefix(buf: Any, pos: int, end: int, path: str | Path, *, chunk: int | None = None) -> tuple[int, int]:
     """Opcode and body length of the record at ``pos``; a :class:`RecordError` if it does not fit before ``end``."""
-    if pos + PREFIX.size > end:
+    if pos < 0 or pos + PREFIX.size > end:
         raise damaged(path, pos, f"record cut off at byte {end}", chunk=chunk)
     op, length = PREFIX.unpack_from(buf, pos)
     if op == 0:
         raise damaged(path, pos, "opcode 0x00 is reserved, not a record", chunk=chunk)
     if length > end - pos - PREFIX.size:
-        raise damaged(path, pos, f"its {length}-byte body runs past byte {end}", op, chunk=chunk)
+        raise damaged(path, pos, f"its {length}-byte body runs past {_end(buf, end, chunk)}", op, chunk=chunk)
     return op, length
+
+
+def _end(buf: Any, end: int, chunk: int | None) -> str:
+    if end != len(buf):
+        return f"byte {end}"
+    return "the end of the chunk" if chunk is not None else f"the end of the file (byte {end}): truncated?"
 
 
 def walk(buf: Any, start: int, end: int, path: str | Path, *, chunk: int | None = None
