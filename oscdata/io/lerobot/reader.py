@@ -84,8 +84,8 @@ class LeRobotReader:
             try:
                 idx = json.loads(meta).get("index_columns") or []
                 name = next((c for c in idx if isinstance(c, str) and c in table.column_names), name)
-            except json.JSONDecodeError:
-                pass
+            except (json.JSONDecodeError, UnicodeDecodeError, AttributeError):
+                pass  # no usable pandas index: the first non-index column holds the tasks
         if name is None or "task_index" not in table.column_names:
             raise FormatError("expected a task_index column and the task strings", path=path)
         order = np.argsort(table["task_index"].to_numpy())
@@ -100,11 +100,18 @@ class LeRobotReader:
             raise FormatError("no meta/episodes/*/*.parquet files", path=self.root)
         parts = []
         for f in files:
-            schema = pq.read_schema(f) if f.stat().st_size else None
+            try:
+                schema = pq.read_schema(f) if f.stat().st_size else None
+            except (OSError, pa.ArrowException) as e:
+                raise FormatError(f"unreadable episodes metadata parquet ({str(e).splitlines()[0]})", path=f) from None
             if schema is None or any(c not in schema.names for c in self._EP_COLUMNS):
                 raise FormatError(f"episodes metadata lacks columns {', '.join(self._EP_COLUMNS)}", path=f)
             parts.append(_read_parquet(f, "episodes metadata", list(self._EP_COLUMNS)))
-        table = pa.concat_tables(parts)
+        try:
+            table = pa.concat_tables(parts)
+        except pa.ArrowException as e:
+            raise FormatError(f"meta/episodes files do not fit together ({str(e).splitlines()[0]})",
+                              path=self.root) from None
         cols = {c: table[c].to_numpy() for c in self._EP_COLUMNS}
         n = len(cols["episode_index"])
         if cols["episode_index"].tolist() != list(range(n)):

@@ -108,6 +108,19 @@ def _check_info(report: Findings) -> bool:
     return True
 
 
+def _known_dtype(dtype: object) -> bool:
+    """A feature dtype LeRobot knows: a numpy dtype name, string, image or video."""
+    if not isinstance(dtype, str):
+        return False
+    if dtype in ("string", *VISUAL_DTYPES):
+        return True
+    try:
+        np.dtype(dtype)
+    except TypeError:
+        return False
+    return True
+
+
 def _check_features(report: Findings) -> None:
     feats = report.info.get("features")
     if not isinstance(feats, dict):
@@ -123,10 +136,7 @@ def _check_features(report: Findings) -> None:
         if not (isinstance(shape, list) and shape and all(is_int(s) and s > 0 for s in shape)):
             report.add(where, f"shape {shape!r} is not a list of positive ints")
             continue
-        try:
-            if dtype not in ("string", *VISUAL_DTYPES):
-                np.dtype(dtype)
-        except TypeError:
+        if not _known_dtype(dtype):
             report.add(where, f"dtype {dtype!r} is not a numpy dtype, string, image or video")
             continue
         if names == "absent":
@@ -185,7 +195,7 @@ def _check_tasks(report: Findings) -> None:
         try:
             meta = json.loads(raw)
             idx = meta.get("index_columns")
-        except (json.JSONDecodeError, AttributeError):
+        except (json.JSONDecodeError, UnicodeDecodeError, AttributeError):
             report.add(TASKS_PATH, "pandas schema metadata is not valid JSON")
             idx = None
         if isinstance(idx, list) and len(idx) == 1 and isinstance(idx[0], str):

@@ -137,20 +137,22 @@ class ChannelReader:
             raise damaged(self.path, offset, f"its {self.channel.topic} payload does not decode as {self.msgtype} "
                           f"({exc})", Opcode.MESSAGE, chunk=chunk_at) from None
 
-    def add(self, data: np.ndarray, offsets: np.ndarray, times: np.ndarray, chunk_at: int | None) -> None:
+    def add(self, data: np.ndarray, offsets: np.ndarray, times: np.ndarray, chunk_at: int | None,
+            index_at: int | None = None) -> None:
         """Add the messages whose records start at ``offsets`` of ``data`` (a chunk's records, or the
-        whole file when ``chunk_at`` is ``None``); ``times`` are their log times as indexed."""
+        whole file when ``chunk_at`` is ``None``); ``times`` are their log times as indexed by the
+        message index record at file offset ``index_at`` (``None``: an index rebuilt from the records)."""
         m = len(offsets)
         if not m:
             return
         if offsets.min() < 0 or offsets.max() + MESSAGE_HEADER > len(data):
-            raise self._index_error(chunk_at, "points past the end of the chunk")
+            raise self._index_error(chunk_at, index_at, "points past the end of the chunk")
         if self.filled + m > self.total:
             raise FormatError(f"{self.channel.topic} has more messages than its indexes say", path=self.path)
         heads = rows(data, offsets, MESSAGE_HEADER).view(MESSAGE_HEAD)[:, 0]
         if (heads["op"] != Opcode.MESSAGE).any() or (heads["cid"] != self.cid).any() \
                 or (heads["log"].astype(np.int64) != times).any():
-            raise self._index_error(chunk_at, f"does not point at the messages of {self.channel.topic}")
+            raise self._index_error(chunk_at, index_at, f"does not point at the messages of {self.channel.topic}")
         room = (len(data) - PREFIX.size - offsets).astype(np.uint64)  # offsets leave room for a message header
         if (heads["length"] > room).any():
             bad = int(offsets[np.argmax(heads["length"] > room)])
@@ -164,7 +166,9 @@ class ChannelReader:
             self._add_fixed(data, offsets, heads["length"], chunk_at, span)
         self.filled += m
 
-    def _index_error(self, chunk_at: int | None, problem: str) -> FormatError:
+    def _index_error(self, chunk_at: int | None, index_at: int | None, problem: str) -> FormatError:
+        if index_at is not None:
+            return damaged(self.path, index_at, f"it {problem}", Opcode.MESSAGE_INDEX)
         where = f"the chunk at byte {chunk_at}" if chunk_at is not None else "the messages outside chunks"
         return FormatError(f"message index of {where} {problem}", path=self.path)
 

@@ -82,9 +82,10 @@ def _read_once(f: McapFile, cids: list[int], start_ns: int | None, end_ns: int |
     readers = {cid: ChannelReader(f, cid, store, cid in generic, totals[cid]) for cid in cids}
     for chunk in chunks:
         data = f.chunk_records(chunk)
+        index_at = chunk.index_offsets or {}
         for cid, (times, offsets) in indexes[chunk.offset].items():
             if cid in wanted:
-                readers[cid].add(data, offsets, times, chunk.offset)
+                readers[cid].add(data, offsets, times, chunk.offset, index_at.get(cid))
     if len(loose):
         whole = np.frombuffer(f.mm, dtype=np.uint8)
         for cid in cids:

@@ -93,9 +93,7 @@ class _Checker:
         if data_start is None:
             return self.problems
         footer = self._footer(data_start)
-        data_limit = footer.summary_start if footer and footer.summary_start else (self.footer_at if footer
-                                                                                   else self.size)
-        self._data_section(data_start, data_limit)
+        self._data_section(data_start, self.size if footer is None else footer.summary_start or self.footer_at)
         for sc in self.found.chunks:
             self._chunk(sc)
         for c in self.found.channels.values():
