@@ -20,7 +20,7 @@ from ..layout import Episode, Layout, get_layout
 from ..progress import Progress
 from .atomic import partial_dir, replace_dir, write_text_atomic
 from .hashing import ContentHasher
-from .lerobot import LeRobotReader, LeRobotWriter, read_lerobot
+from .lerobot import LeRobotReader, LeRobotWriter
 from .manifest import SCHEMA_VERSION, EpisodeEntry, Manifest, read_manifest, write_manifest
 from .mcap import read_episode, topic_table, write_episode
 
@@ -289,7 +289,11 @@ class Dataset:
             for entry in entries:
                 yield self._checked(entry, read_episode(self.root / entry["mcap"], self.layout, recover=False), source)
         else:
-            for entry, ep in zip(entries, read_lerobot(self.root / "lerobot", self.layout), strict=True):
+            reader = LeRobotReader(self.root / "lerobot", self.layout)
+            if reader.num_episodes != len(entries):
+                raise FormatError(f"holds {reader.num_episodes} episodes, the manifest lists {len(entries)}",
+                                  path=self.root / "lerobot")
+            for entry, ep in zip(entries, reader.episodes(), strict=True):
                 yield self._checked(entry, ep, source)
 
     def episode(self, index: int, source: str | None = None) -> Episode:

@@ -66,6 +66,7 @@ class DataSection:
     end: int | None = None
 
     def add_times(self, lo: int, hi: int) -> None:
+        """Widen the log-time range to include ``lo..hi``."""
         self.start = lo if self.start is None else min(self.start, lo)
         self.end = hi if self.end is None else max(self.end, hi)
 
@@ -89,6 +90,7 @@ class _Checker:
         return str(exc).removeprefix(f"{self.path}: ")
 
     def run(self) -> list[str]:
+        """Check the whole file; returns the problem lines."""
         data_start = self._header()
         if data_start is None:
             return self.problems
@@ -320,6 +322,7 @@ class _SummaryCheck:
         self.offsets: list[SummaryOffset] = []
 
     def run(self) -> None:
+        """Check the summary; problems go to the checker's lines."""
         footer, footer_at = self.footer, self.checker.footer_at
         if footer.summary_crc and crc_of(self.mm, footer.summary_start, footer_at + FOOTER_CRC_COVERS) \
                 != footer.summary_crc:

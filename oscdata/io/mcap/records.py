@@ -61,7 +61,8 @@ class Readable(Protocol):
     """An ``mcap.records`` class: ``read`` parses a record body from a stream."""
 
     @staticmethod
-    def read(stream: ReadDataStream) -> Any: ...
+    def read(stream: ReadDataStream) -> Any:
+        """The record parsed from the body in ``stream``."""
 
 
 def kind_of(opcode: int) -> str | None:
