@@ -2,8 +2,9 @@
 
 One root, :class:`OscError`, and four kinds under it (bad data, a bad file, a path that is not a
 dataset, a bad setting). The subclasses carry what they are about — the file, the byte offset and
-opcode of a damaged record, the field and tick of a bad value, the name and value of a setting —
-as attributes, so callers and tests can read them without parsing the message.
+opcode of a damaged record, the topic of a log that does not fit, the field and tick of a bad value,
+the name and value of a setting — as attributes, so callers and tests can read them without parsing
+the message.
 """
 
 from __future__ import annotations
