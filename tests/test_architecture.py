@@ -139,7 +139,6 @@ def test_every_module_is_in_a_layer() -> None:
         layer_of(m)
 
 
-@pytest.mark.xfail(reason="the package is being restructured into these limits", strict=False)
 def test_no_import_cycles() -> None:
     cycles = [" -> ".join(c) for c in _cycles()]
     assert not cycles, "import cycles:\n" + "\n".join(cycles)
@@ -158,7 +157,6 @@ def test_no_import_runs_upward() -> None:
     assert not bad, "imports against the layer order:\n" + "\n".join(sorted(bad))
 
 
-@pytest.mark.xfail(reason="the package is being restructured into these limits", strict=False)
 def test_modules_and_functions_are_short() -> None:
     long_modules, long_functions = [], []
     for m, path in MODULES.items():
@@ -174,7 +172,6 @@ def test_modules_and_functions_are_short() -> None:
     assert not long_modules and not long_functions, "\n".join(long_modules + long_functions)
 
 
-@pytest.mark.xfail(reason="the package is being restructured into these limits", strict=False)
 def test_modules_import_few_of_their_own() -> None:
     heavy = []
     for m, deps in GRAPH.items():

@@ -155,7 +155,8 @@ def test_a_failed_train_leaves_no_partial_window_store(tmp_path: Path) -> None:
     out = tmp_path / "models"
     r = runner.invoke(app, ["train", str(ds), "--preset", "trot", "--out", str(out), *FAST])
     assert r.exit_code == 1 and "Traceback" not in r.output
-    assert r.output.strip().splitlines()[-1] == "error: episode 1 has 0 ticks, expected 300"
+    last = " ".join(r.output.split()).rsplit("error: ", 1)[-1]
+    assert "episode_000001.mcap" in last and "damaged" in last
     cache = out / ".windows"
     assert cache.is_dir() and list(cache.iterdir()) == []  # no store, complete or partial
     assert not list(out.glob("trot/*")) and not list(out.glob("trot/.*"))  # training never started
