@@ -25,6 +25,7 @@ from rich.progress import (
 from rich.text import Text
 
 from oscdata.errors import OscError
+from oscdata.progress import Progress as ProgressFn
 
 console = Console()
 err_console = Console(stderr=True)
@@ -74,7 +75,7 @@ class RateColumn(ProgressColumn):
 
 @contextmanager
 def progress_bar(description: str, total: int | None, *, unit: str = "frames",
-                 sim_rate_hz: float | None = None) -> Iterator[Callable[[int], None]]:
+                 sim_rate_hz: float | None = None) -> Iterator[ProgressFn]:
     """A rich progress bar; yields ``advance(n)``. With ``sim_rate_hz`` it also shows simulated time."""
     columns: list[ProgressColumn] = [TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                                      TextColumn(unit), TaskProgressColumn()]

@@ -11,7 +11,7 @@ import dataclasses
 import multiprocessing
 import os
 import queue
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
@@ -94,7 +94,7 @@ class _TrotWorker:
     """Per-process state of the trot pool: the config and where tick counts go."""
 
     config: Any = None
-    on_ticks: Callable[[int], None] | None = None
+    on_ticks: Progress | None = None
 
 
 def _init_trot_worker(config: Any, ticks: Any) -> None:
@@ -113,7 +113,7 @@ def _trot_episode(plan: Any, path: str) -> Episode:
 
 
 def _parallel(todo: list[Any], paths: list[str], workers: int, config: Any,
-              on_ticks: Callable[[int], None]) -> Iterator[tuple[Any, Episode]]:
+              on_ticks: Progress) -> Iterator[tuple[Any, Episode]]:
     """Run ``_trot_episode`` over ``todo`` on ``workers`` processes, yielding as episodes finish."""
     if workers == 1:
         _init_trot_worker(config, on_ticks)
