@@ -10,6 +10,7 @@ from ..control.encoding import encode_episodes
 from ..drive import DriveAnalysis, analyse_drive
 from ..errors import ConfigError, OscError
 from ..io.dataset import Dataset
+from ..layout import QUADRUPED
 from ..model import LoadedModel, load, set_drive
 from ..model.files import read_training
 from ..progress import Progress
@@ -64,6 +65,9 @@ def ensure_drive(model: str | Path, *, root: str | Path = "models", dataset: str
     Returns ``(model, analysis, analysed_now)``; ``dataset`` defaults to the model's training dataset.
     """
     loaded = load(model, root)
+    if loaded.spec.robot != QUADRUPED.robot:
+        raise ConfigError("walking model", f"model {loaded.model_id} for the {loaded.spec.robot}",
+                          f"a model for the {QUADRUPED.robot}")
     if loaded.drive:
         return loaded, DriveAnalysis.from_dict(dict(loaded.drive)), False
     source = Path(dataset) if dataset is not None else training_dataset(loaded)
