@@ -3,13 +3,16 @@ the analytic leg kinematics (forward, inverse, Jacobian) in the base frame.
 
 The base frame has its origin at the trunk centre of mass (what ``base_pos`` logs) and the axes
 of the URDF trunk link (x forward, y left, z up); see :mod:`oscdata.sim.quadruped`. The
-arithmetic runs on plain floats: it executes at every 400 Hz tick.
+arithmetic runs at every 400 Hz tick: forward kinematics on plain floats (the simulator's state
+reads call it), inverse kinematics and the 3×3 solve compiled (the expert's compiled control tick
+calls them; they are callable from Python as well).
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 #: Motor joint indices, legs FR FL RR RL, joints hip / thigh / calf.
@@ -60,6 +63,7 @@ def leg_fk(leg: int, q0: float, q1: float, q2: float) -> tuple[tuple[float, floa
     return pos, jac
 
 
+@numba.njit(cache=True, nogil=True)
 def leg_ik(leg: int, px: float, py: float, pz: float) -> tuple[float, float, float]:
     """Joint angles of ``leg`` that put its toe at ``(px, py, pz)`` (base frame), knee bent back.
 
@@ -81,9 +85,10 @@ def leg_ik(leg: int, px: float, py: float, pz: float) -> tuple[float, float, flo
     return q0, q1, q2
 
 
-def solve3(m: tuple[float, ...], vx: float, vy: float, vz: float) -> tuple[float, float, float]:
-    """Solve the 3x3 system ``m @ x = v`` (``m`` row-major); zeros when ``m`` is singular."""
-    a, b, c, d, e, f, g, h, i = m
+@numba.njit(cache=True, nogil=True)
+def solve3(m: np.ndarray, vx: float, vy: float, vz: float) -> tuple[float, float, float]:
+    """Solve the 3x3 system ``m @ x = v`` (``m`` row-major, 9 values); zeros when ``m`` is singular."""
+    a, b, c, d, e, f, g, h, i = m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8]
     co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g
     det = a * co0 + b * co1 + c * co2
     if abs(det) < 1e-9:

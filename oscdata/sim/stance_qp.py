@@ -10,14 +10,21 @@ centre of mass (torque rows), ``W`` weighs the six wrench components and ``λ`` 
 towards a prior (zero for the expert, the decoded contact forces for the tracker). The desired
 wrench comes from PD laws on the base motion whose gains live here too, so both controllers read
 one :class:`StanceConfig`.
+
+The QP is solved by Goldfarb and Idnani's dual active-set method, compiled: starting from the
+unconstrained minimum it adds the most violated constraint, stepping the primal and the
+multipliers along the direction of the equality-constrained problem of the active set (solved
+afresh each step; with at most 12 unknowns and 24 constraints that is cheaper than updating a
+factorisation), dropping a constraint whose multiplier would turn negative, until every
+constraint holds. It runs inside the trot expert's compiled control tick at every 400 Hz tick.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
-import quadprog
 
 from ..errors import ConfigError
 from .a1_model import ROBOT_MASS
@@ -28,8 +35,13 @@ COMPOSITE_INERTIA = (0.1546, 0.0, -0.0104, 0.0, 0.3968, 0.0, -0.0104, 0.0, 0.417
 #: Whole-robot centre of mass in the base frame at the nominal stance (m).
 COMPOSITE_COM = (-0.0183, -0.0014, -0.0223)
 GRAVITY = 9.81
-#: Rows of the friction pyramid and normal-force bounds per foot: f_z ≥ lo, −f_z ≥ −hi, μ f_z ± f_x,y ≥ 0.
-_FRICTION_ROWS = ((0, 0, 1), (0, 0, -1), (-1, 0, 1), (1, 0, 1), (0, -1, 1), (0, 1, 1))
+#: Constraint rows per foot (coefficients of f_x, f_y, f_z; the z ones of the four friction rows are μ):
+#: f_z ≥ lo, −f_z ≥ −hi, μ f_z ∓ f_x ≥ 0, μ f_z ∓ f_y ≥ 0.
+_FRICTION_ROWS = ((0.0, 0.0, 1.0), (0.0, 0.0, -1.0), (-1.0, 0.0, 1.0), (1.0, 0.0, 1.0), (0.0, -1.0, 1.0),
+                  (0.0, 1.0, 1.0))
+#: Active-set iterations before the solver gives up (a handful are needed).
+_MAX_ITER = 100
+_TOL = 1e-10
 
 
 @dataclass(frozen=True)
@@ -67,54 +79,146 @@ class StanceConfig:
             raise ConfigError("stance setting inertia", self.inertia, "9 values (row-major 3x3)")
 
 
-def stance_matrices(n: int, friction: float) -> tuple[np.ndarray, np.ndarray]:
-    """For ``n`` stance feet: the wrench-map template (identity force rows, ``(6, 3n)``) and the
-    constraint matrix ``C`` (``(3n, 6n)``) of ``C.T f >= b`` (friction pyramid, normal-force bounds)."""
-    cmat = np.zeros((3 * n, 6 * n))
+@numba.njit(cache=True, nogil=True)
+def _solve_square(a: np.ndarray, b: np.ndarray, dim: int) -> np.ndarray:
+    """``x`` with ``a[:dim, :dim] x = b[:dim]`` by Gaussian elimination with partial pivoting (``a``, ``b``
+    overwritten): the systems here have at most 36 unknowns, where LAPACK's call costs more than the work."""
+    for k in range(dim):
+        p = k
+        for i in range(k + 1, dim):
+            if abs(a[i, k]) > abs(a[p, k]):
+                p = i
+        if p != k:
+            for j in range(k, dim):
+                a[k, j], a[p, j] = a[p, j], a[k, j]
+            b[k], b[p] = b[p], b[k]
+        piv = a[k, k]
+        for i in range(k + 1, dim):
+            f = a[i, k] / piv
+            if f != 0.0:
+                for j in range(k + 1, dim):
+                    a[i, j] -= f * a[k, j]
+                b[i] -= f * b[k]
+    x = np.empty(dim)
+    for k in range(dim - 1, -1, -1):
+        acc = b[k]
+        for j in range(k + 1, dim):
+            acc -= a[k, j] * x[j]
+        x[k] = acc / a[k, k]
+    return x
+
+
+@numba.njit(cache=True, nogil=True)
+def solve_qp(g: np.ndarray, a: np.ndarray, ct: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
+    """``argmin ½xᵀGx − aᵀx`` subject to ``C x ≥ b`` for positive-definite ``g`` ``(n, n)``, constraint rows
+    ``ct`` ``(m, n)`` (the dual active-set method of the module docstring); returns ``(x, converged)``."""
+    n, m = g.shape[0], ct.shape[0]
+    kkt = np.empty((n + m, n + m))
+    rhs = np.empty(n + m)
+    kkt[:n, :n] = g
+    rhs[:n] = a
+    x = _solve_square(kkt, rhs, n)
+    lam = np.zeros(m)
+    active = np.zeros(m, dtype=np.bool_)
+    order = np.empty(m, dtype=np.int64)
+    na = 0
+    for _ in range(_MAX_ITER):
+        p, worst = -1, -_TOL
+        for j in range(m):
+            if not active[j]:
+                s = ct[j] @ x - b[j]
+                if s < worst:
+                    p, worst = j, s
+        if p < 0:
+            return x, True
+        while True:
+            # the step direction: G z − C_A w = c_p, C_Aᵀ z = 0 (w: the active multipliers' rates)
+            dim = n + na
+            kkt[:dim, :dim] = 0.0
+            kkt[:n, :n] = g
+            rhs[:dim] = 0.0
+            rhs[:n] = ct[p]
+            for q in range(na):
+                kkt[:n, n + q] = -ct[order[q]]
+                kkt[n + q, :n] = ct[order[q]]
+            sol = _solve_square(kkt, rhs, dim)
+            z = sol[:n]
+            # partial step: the first active multiplier to reach zero; full step: constraint p met
+            t1, drop = np.inf, -1
+            for q in range(na):
+                if sol[n + q] < -1e-14:
+                    t = lam[order[q]] / -sol[n + q]
+                    if t < t1:
+                        t1, drop = t, q
+            cz = ct[p] @ z
+            t2 = (b[p] - ct[p] @ x) / cz if cz > 1e-14 else np.inf
+            if t1 == np.inf and t2 == np.inf:
+                return x, False
+            t = min(t1, t2)
+            x += t * z
+            for q in range(na):
+                lam[order[q]] += t * sol[n + q]
+            lam[p] += t
+            if t2 <= t1:
+                active[p] = True
+                order[na] = p
+                na += 1
+                break
+            j = order[drop]
+            active[j] = False
+            lam[j] = 0.0
+            order[drop:na - 1] = order[drop + 1:na].copy()
+            na -= 1
+    return x, False
+
+
+@numba.njit(cache=True, nogil=True)
+def stance_forces(arms: np.ndarray, wrench: np.ndarray, fz_max: np.ndarray, prior: np.ndarray, weights: np.ndarray,
+                  regularisation: float, friction: float, fz_min: float) -> tuple[np.ndarray, bool]:
+    """Ground forces ``(n, 3)`` (world) of the stance feet at ``arms`` ``(n, 3)`` (from the centre of mass,
+    world axes) that best produce ``wrench``, closest to ``prior`` ``(n, 3)``, with per-foot normal-force
+    bounds ``fz_max``; and whether the solver converged."""
+    n = arms.shape[0]
+    amat = np.zeros((6, 3 * n))
+    ct = np.zeros((6 * n, 3 * n))
+    b = np.zeros(6 * n)
     for i in range(n):
-        for r, (cx, cy, cz) in enumerate(_FRICTION_ROWS):
-            cmat[3 * i : 3 * i + 3, 6 * i + r] = (cx, cy, cz * (friction if r >= 2 else 1.0))
-    template = np.zeros((6, 3 * n))
-    for i in range(n):
-        template[0:3, 3 * i : 3 * i + 3] = np.eye(3)
-    return template, cmat
+        rx, ry, rz = arms[i, 0], arms[i, 1], arms[i, 2]
+        c = 3 * i
+        amat[0, c] = amat[1, c + 1] = amat[2, c + 2] = 1.0
+        amat[3, c + 1], amat[3, c + 2] = -rz, ry
+        amat[4, c], amat[4, c + 2] = rz, -rx
+        amat[5, c], amat[5, c + 1] = -ry, rx
+        for r in range(6):
+            ct[6 * i + r, c] = _FRICTION_ROWS[r][0]
+            ct[6 * i + r, c + 1] = _FRICTION_ROWS[r][1]
+            ct[6 * i + r, c + 2] = _FRICTION_ROWS[r][2] * (friction if r >= 2 else 1.0)
+        b[6 * i] = min(fz_min, fz_max[i])
+        b[6 * i + 1] = -fz_max[i]
+    aw = amat.T * weights
+    g = aw @ amat
+    rhs = aw @ wrench
+    for k in range(3 * n):
+        g[k, k] += regularisation
+        rhs[k] += regularisation * prior.ravel()[k]
+    x, ok = solve_qp(g, rhs, ct, b)
+    return x.reshape(n, 3), ok
 
 
 class StanceQP:
-    """Solves the stance-force QP (see the module docstring); matrices are cached per stance count."""
+    """The stance-force QP of one :class:`StanceConfig` (see the module docstring)."""
 
     def __init__(self, config: StanceConfig) -> None:
         self.config = config
-        self._weights = np.array(config.wrench_weights)
-        self._cached: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-
-    def _matrices(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        cached = self._cached.get(n)
-        if cached is None:
-            template, cmat = stance_matrices(n, self.config.friction)
-            cached = (template, cmat, self.config.regularisation * np.eye(3 * n))
-            self._cached[n] = cached
-        return cached
+        self._weights = np.array(config.wrench_weights, dtype=np.float64)
 
     def forces(self, arms: np.ndarray, wrench: np.ndarray, fz_max: np.ndarray,
                prior: np.ndarray | None = None) -> np.ndarray:
         """Ground forces ``(n, 3)`` (world) of the stance feet at ``arms`` ``(n, 3)`` (from the centre of
         mass, world axes) that best produce ``wrench``, with per-foot normal-force bounds ``fz_max``."""
-        n = len(arms)
-        template, cmat, reg = self._matrices(n)
-        a = template.copy()
-        rx, ry, rz = arms[:, 0], arms[:, 1], arms[:, 2]
-        zero = np.zeros(n)
-        a[3] = np.stack([zero, -rz, ry], axis=1).ravel()
-        a[4] = np.stack([rz, zero, -rx], axis=1).ravel()
-        a[5] = np.stack([-ry, rx, zero], axis=1).ravel()
-        aw = a.T * self._weights
-        g = aw @ a
-        g += reg
-        rhs = aw @ wrench
-        if prior is not None:
-            rhs += self.config.regularisation * prior.ravel()
-        bounds = np.zeros(6 * n)
-        bounds[0::6] = np.minimum(self.config.fz_min, fz_max)
-        bounds[1::6] = -fz_max
-        return quadprog.solve_qp(g, rhs, cmat, bounds)[0].reshape(n, 3)
+        c = self.config
+        arms = np.ascontiguousarray(arms, dtype=np.float64)
+        prior = np.zeros_like(arms) if prior is None else np.ascontiguousarray(prior, dtype=np.float64)
+        forces, _ = stance_forces(arms, np.asarray(wrench, dtype=np.float64), np.asarray(fz_max, dtype=np.float64),
+                                  prior, self._weights, c.regularisation, c.friction, c.fz_min)
+        return forces

@@ -7,14 +7,18 @@ physics step:
 
 - a clock runs the trot (diagonal pairs FR+RL and FL+RR half a cycle apart);
 - stance legs produce the ground forces of a small quadratic program over a single-rigid-body model
-  (desired base accelerations from PD on height and attitude, twist tracking with a bounded
-  position/yaw integral and the command's own rate of change as feed-forward; friction pyramid and
-  normal-force bounds that ramp at touchdown and lift-off), mapped to torques by the leg Jacobians;
+  (:mod:`~oscdata.sim.stance_qp`: desired base accelerations from PD on height and attitude, twist
+  tracking with a bounded position/yaw integral and the command's own rate of change as
+  feed-forward; friction pyramid and normal-force bounds that ramp at touchdown and lift-off),
+  mapped to torques by the leg Jacobians;
 - swing legs follow a world-frame trajectory from lift-off to a Raibert touchdown point (the hip's
   predicted touchdown position plus half a stance of travel plus velocity feedback) through
   analytic IK and joint PD.
 
-The arithmetic runs on plain floats: it executes at every 400 Hz tick of every dataset episode.
+The tick is compiled (:func:`_tick`, numba): it runs at every 400 Hz tick of every dataset
+episode, and in Python its float arithmetic and the QP's array handling cost as much as the
+physics. The expert's memory between ticks (clock, references, swing start points) is a small
+array the kernel updates in place.
 """
 
 from __future__ import annotations
@@ -23,15 +27,18 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from ..errors import ConfigError
 from .a1_model import JOINT_LOWER, JOINT_UPPER, STAND_JOINTS, TOE_RADIUS, leg_fk, leg_ik, solve3
 from .quadruped import JointCommand, TickState
-from .stance_qp import GRAVITY, StanceConfig, StanceQP
+from .stance_qp import GRAVITY, StanceConfig, stance_forces
 
 #: Gait phase offsets per leg (FR FL RR RL): diagonal pairs move together.
 TROT_OFFSETS = (0.0, 0.5, 0.5, 0.0)
+
+
 @dataclass(frozen=True)
 class TrotExpertConfig:
     """Gait, placement, gains and QP settings of the trot expert."""
@@ -70,6 +77,70 @@ class TrotExpertConfig:
             raise ConfigError("body height", self.body_height, "inside the A1's range [0.15, 0.36] m")
 
 
+# the configuration as the compiled tick reads it: one flat array, these offsets
+_G_DT = 0
+_G_PERIOD_S = 1
+_G_DUTY = 2
+_G_BODY_HEIGHT = 3
+_G_TOUCHDOWN_DEPTH = 4
+_G_RAIBERT_GAIN = 5
+_G_PLACEMENT_LIMIT = 6
+_G_KP_XY = 7
+_G_MAX_LON = 8
+_G_MAX_LAT = 9
+_G_KP_YAW = 10
+_G_MAX_YAW_ERROR = 11
+_G_FORCE_RAMP = 12
+_G_KV_XY = 13
+_G_KP_Z = 14
+_G_KD_Z = 15
+_G_KP_ROLL_PITCH = 16
+_G_KD_ROLL_PITCH = 17
+_G_KD_YAW = 18
+_G_FRICTION = 19
+_G_FZ_MIN = 20
+_G_FZ_MAX = 21
+_G_REGULARISATION = 22
+_G_MASS = 23
+_G_SWING_KP = 24
+_G_SWING_KD = 27
+_G_STANCE_KD = 30
+_G_WEIGHTS = 33
+_G_INERTIA = 39
+_G_COM = 48
+_G_NOMINAL = 51
+_GAINS = 59
+
+def _gains(cfg: TrotExpertConfig, dt: float) -> np.ndarray:
+    st = cfg.stance
+    # nominal foot xy per leg in the base frame (below the hip, hip offset included)
+    nominal = [v for i in range(4) for v in leg_fk(i, *STAND_JOINTS[3 * i: 3 * i + 3])[0][:2]]
+    values = (dt, cfg.period_s, cfg.duty, cfg.body_height, cfg.touchdown_depth, cfg.raibert_gain, cfg.placement_limit,
+              cfg.kp_xy, *cfg.max_position_error, cfg.kp_yaw, cfg.max_yaw_error, cfg.force_ramp, st.kv_xy, st.kp_z,
+              st.kd_z, st.kp_roll_pitch, st.kd_roll_pitch, st.kd_yaw, st.friction, st.fz_min, st.fz_max,
+              st.regularisation, st.mass, *cfg.swing_kp, *cfg.swing_kd, *cfg.stance_kd, *st.wrench_weights, *st.inertia,
+              *st.com_offset, *nominal)
+    if len(values) != _GAINS:
+        raise RuntimeError("the expert's gain layout is out of step with its configuration")
+    return np.array(values, dtype=np.float64)
+
+
+# the sensed state as the compiled tick reads it: TickState's fields, packed
+_ROT, _POS, _LIN_W, _ANG_W, _LIN_B, _ANG_B, _FEET, _JAC, _Q = 0, 9, 12, 15, 18, 21, 24, 36, 72
+_STATE = 84
+# the expert's memory: clock, position and yaw references, previous command, swing start points, stance flags
+_PHASE, _POS_REF, _YAW_REF, _PREV_CMD, _SWING_START, _WAS_STANCE = 0, 1, 3, 4, 7, 19
+_MEMORY = 23
+# the command: q_des, dq_des, kp, kd, tau_ff, then the stance forces (world)
+_OUT = 72
+
+
+def _pack(s: TickState) -> np.ndarray:
+    return np.array((*s.rot, *s.pos, *s.lin_w, *s.ang_w, *s.lin_b, *s.ang_b, *s.feet, *s.jac[0], *s.jac[1],
+                     *s.jac[2], *s.jac[3], *s.q))
+
+
+@numba.njit(cache=True, nogil=True)
 def _smoothstep(s: float) -> tuple[float, float]:
     """Cubic 0 -> 1 on [0, 1] and its derivative."""
     if s <= 0.0:
@@ -79,25 +150,223 @@ def _smoothstep(s: float) -> tuple[float, float]:
     return s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s)
 
 
+@numba.njit(cache=True, nogil=True)
+def _wrench(x: np.ndarray, cmd: np.ndarray, mem: np.ndarray, g: np.ndarray, yaw: float, roll: float,
+            pitch: float) -> np.ndarray:
+    """The base wrench (world force, torque about the centre of mass) the stance feet should produce:
+    twist tracking with the command's rate of change as feed-forward and a bounded position and yaw
+    integral, PD on height and on a level attitude. Updates the references in ``mem``."""
+    r = x[_ROT:_ROT + 9]
+    px, py, pz = x[_POS], x[_POS + 1], x[_POS + 2]
+    lvx, lvy, lvz = x[_LIN_W], x[_LIN_W + 1], x[_LIN_W + 2]
+    wwx, wwy, wwz = x[_ANG_W], x[_ANG_W + 1], x[_ANG_W + 2]
+    vx, vy, wz = cmd[0], cmd[1], cmd[2]
+    dt = g[_G_DT]
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    vcx, vcy = cy * vx - sy * vy, sy * vx + cy * vy
+    # the commanded twist's rate of change (feed-forward acceleration)
+    dvx, dvy = (vx - mem[_PREV_CMD]) / dt, (vy - mem[_PREV_CMD + 1]) / dt
+    mem[_PREV_CMD], mem[_PREV_CMD + 1], mem[_PREV_CMD + 2] = vx, vy, wz
+    afx = cy * dvx - sy * dvy - wz * vcy
+    afy = sy * dvx + cy * dvy + wz * vcx
+    # bounded position reference (integral action on the velocity error), bounded per heading
+    # axis: a small lateral bound keeps a sideways push from being walked back afterwards
+    rx_, ry_ = mem[_POS_REF] + vcx * dt, mem[_POS_REF + 1] + vcy * dt
+    ex, ey = rx_ - px, ry_ - py
+    elon, elat = cy * ex + sy * ey, -sy * ex + cy * ey
+    if abs(elon) > g[_G_MAX_LON] or abs(elat) > g[_G_MAX_LAT]:
+        elon = max(-g[_G_MAX_LON], min(g[_G_MAX_LON], elon))
+        elat = max(-g[_G_MAX_LAT], min(g[_G_MAX_LAT], elat))
+        ex, ey = cy * elon - sy * elat, sy * elon + cy * elat
+        rx_, ry_ = px + ex, py + ey
+    mem[_POS_REF], mem[_POS_REF + 1] = rx_, ry_
+    ax = afx + g[_G_KV_XY] * (vcx - lvx) + g[_G_KP_XY] * ex
+    ay = afy + g[_G_KV_XY] * (vcy - lvy) + g[_G_KP_XY] * ey
+    az = g[_G_KP_Z] * (g[_G_BODY_HEIGHT] - pz) - g[_G_KD_Z] * lvz
+    yaw_ref = mem[_YAW_REF] + wz * dt
+    yaw_err = (yaw_ref - yaw + math.pi) % (2.0 * math.pi) - math.pi
+    if abs(yaw_err) > g[_G_MAX_YAW_ERROR]:
+        yaw_err = math.copysign(g[_G_MAX_YAW_ERROR], yaw_err)
+        yaw_ref = yaw + yaw_err
+    mem[_YAW_REF] = yaw_ref
+    # attitude PD in the heading frame (level trunk, heading yaw_ref), back to the world
+    whx, why = cy * wwx + sy * wwy, -sy * wwx + cy * wwy
+    al_x = -g[_G_KP_ROLL_PITCH] * roll - g[_G_KD_ROLL_PITCH] * whx
+    al_y = -g[_G_KP_ROLL_PITCH] * pitch - g[_G_KD_ROLL_PITCH] * why
+    al_z = g[_G_KP_YAW] * yaw_err + g[_G_KD_YAW] * (wz - wwz)
+    awx, awy = cy * al_x - sy * al_y, sy * al_x + cy * al_y
+    # torque = R I R^T alpha
+    bx = r[0] * awx + r[3] * awy + r[6] * al_z
+    by = r[1] * awx + r[4] * awy + r[7] * al_z
+    bz = r[2] * awx + r[5] * awy + r[8] * al_z
+    i = g[_G_INERTIA:_G_INERTIA + 9]
+    tx, ty, tz = i[0] * bx + i[1] * by + i[2] * bz, i[3] * bx + i[4] * by + i[5] * bz, i[6] * bx + i[7] * by + i[8] * bz
+    w = np.empty(6)
+    w[0], w[1], w[2] = g[_G_MASS] * ax, g[_G_MASS] * ay, g[_G_MASS] * (az + GRAVITY)
+    w[3] = r[0] * tx + r[1] * ty + r[2] * tz
+    w[4] = r[3] * tx + r[4] * ty + r[5] * tz
+    w[5] = r[6] * tx + r[7] * ty + r[8] * tz
+    return w
+
+
+@numba.njit(cache=True, nogil=True)
+def _stance_torques(x: np.ndarray, legs: np.ndarray, feet_w: np.ndarray, wrench: np.ndarray, g: np.ndarray,
+                    out: np.ndarray) -> None:
+    """Stance-leg torques ``-Jᵀ Rᵀ f`` of the QP's ground forces (the normal-force bound ramps in after
+    touchdown and out before lift-off), into the command's feed-forward and force slots."""
+    r = x[_ROT:_ROT + 9]
+    n = 0
+    for i in range(4):
+        n += legs[i] < g[_G_DUTY]
+    if n == 0:
+        return
+    cw = np.empty(3)
+    for k in range(3):
+        cw[k] = x[_POS + k] + r[3 * k] * g[_G_COM] + r[3 * k + 1] * g[_G_COM + 1] + r[3 * k + 2] * g[_G_COM + 2]
+    ramp = g[_G_FORCE_RAMP] * g[_G_DUTY]
+    arms = np.empty((n, 3))
+    fz_max = np.empty(n)
+    which = np.empty(n, dtype=np.int64)
+    j = 0
+    for i in range(4):
+        if legs[i] < g[_G_DUTY]:
+            edge = min(legs[i], g[_G_DUTY] - legs[i])
+            fz_max[j] = g[_G_FZ_MAX] * max(edge / ramp, 0.05) if edge < ramp else g[_G_FZ_MAX]
+            arms[j] = feet_w[i] - cw
+            which[j] = i
+            j += 1
+    forces, _ = stance_forces(arms, wrench, fz_max, np.zeros((n, 3)), g[_G_WEIGHTS:_G_WEIGHTS + 6],
+                              g[_G_REGULARISATION], g[_G_FRICTION],
+                              g[_G_FZ_MIN])
+    for j in range(n):
+        i = which[j]
+        gx, gy, gz = forces[j, 0], forces[j, 1], forces[j, 2]
+        out[60 + 3 * i], out[61 + 3 * i], out[62 + 3 * i] = gx, gy, gz
+        # tau = -J^T R^T f: the leg pushes on the ground with -f
+        fbx = r[0] * gx + r[3] * gy + r[6] * gz
+        fby = r[1] * gx + r[4] * gy + r[7] * gz
+        fbz = r[2] * gx + r[5] * gy + r[8] * gz
+        jac = x[_JAC + 9 * i:_JAC + 9 * i + 9]
+        out[48 + 3 * i] = -(jac[0] * fbx + jac[3] * fby + jac[6] * fbz)
+        out[49 + 3 * i] = -(jac[1] * fbx + jac[4] * fby + jac[7] * fbz)
+        out[50 + 3 * i] = -(jac[2] * fbx + jac[5] * fby + jac[8] * fbz)
+
+
+@numba.njit(cache=True, nogil=True)
+def _swing(x: np.ndarray, i: int, leg_phase: float, yaw: float, vcx: float, vcy: float, wz: float, lift: float,
+           start: np.ndarray, g: np.ndarray, out: np.ndarray) -> None:
+    """Joint angle and rate targets of swing leg ``i``: its toe on a world-frame path from lift-off at
+    ``start`` to a Raibert touchdown point, apex ``lift`` above the ground, through analytic IK."""
+    r = x[_ROT:_ROT + 9]
+    px, py, pz = x[_POS], x[_POS + 1], x[_POS + 2]
+    lvx, lvy, lvz = x[_LIN_W], x[_LIN_W + 1], x[_LIN_W + 2]
+    wbx, wby, wbz = x[_ANG_B], x[_ANG_B + 1], x[_ANG_B + 2]
+    swing_dur = g[_G_PERIOD_S] * (1.0 - g[_G_DUTY])
+    ph = (leg_phase - g[_G_DUTY]) / (1.0 - g[_G_DUTY])
+    t_left = (1.0 - ph) * swing_dur
+    # nominal foot (below the hip) at touchdown, the body moving with the commanded twist
+    c2, s2 = math.cos(yaw + wz * t_left), math.sin(yaw + wz * t_left)
+    nx, ny = g[_G_NOMINAL + 2 * i], g[_G_NOMINAL + 2 * i + 1]
+    ux, uy = c2 * nx - s2 * ny, s2 * nx + c2 * ny
+    lim = g[_G_PLACEMENT_LIMIT]
+    fbx = max(-lim, min(lim, g[_G_RAIBERT_GAIN] * (lvx - vcx)))
+    fby = max(-lim, min(lim, g[_G_RAIBERT_GAIN] * (lvy - vcy)))
+    # half a stance of the hip's travel under the commanded twist, plus feedback
+    half_stance = 0.5 * g[_G_PERIOD_S] * g[_G_DUTY]
+    tgx = px + vcx * t_left + ux + half_stance * (vcx - wz * uy) + fbx
+    tgy = py + vcy * t_left + uy + half_stance * (vcy + wz * ux) + fby
+    sx, sy, sz = start[0], start[1], start[2]
+    # horizontal progress completes a little before touchdown
+    hs, dhs = _smoothstep(ph / 0.85)
+    rate = 1.0 / (0.85 * swing_dur)
+    gx, gy = sx + (tgx - sx) * hs, sy + (tgy - sy) * hs
+    gvx, gvy = (tgx - sx) * dhs * rate, (tgy - sy) * dhs * rate
+    apex = TOE_RADIUS + lift
+    if ph < 0.5:
+        zs, dzs = _smoothstep(2.0 * ph)
+        gz = sz + (apex - sz) * zs
+        gvz = (apex - sz) * dzs * 2.0 / swing_dur
+    else:
+        end = TOE_RADIUS - g[_G_TOUCHDOWN_DEPTH]
+        zs, dzs = _smoothstep(2.0 * ph - 1.0)
+        gz = apex + (end - apex) * zs
+        gvz = (end - apex) * dzs * 2.0 / swing_dur
+    # target and its velocity relative to the moving base, in the base frame
+    dx, dy, dz = gx - px, gy - py, gz - pz
+    bx = r[0] * dx + r[3] * dy + r[6] * dz
+    by = r[1] * dx + r[4] * dy + r[7] * dz
+    bz = r[2] * dx + r[5] * dy + r[8] * dz
+    ex, ey, ez = gvx - lvx, gvy - lvy, gvz - lvz
+    tvx = r[0] * ex + r[3] * ey + r[6] * ez - (wby * bz - wbz * by)
+    tvy = r[1] * ex + r[4] * ey + r[7] * ez - (wbz * bx - wbx * bz)
+    tvz = r[2] * ex + r[5] * ey + r[8] * ez - (wbx * by - wby * bx)
+    q = leg_ik(i, bx, by, bz)
+    dq = solve3(x[_JAC + 9 * i:_JAC + 9 * i + 9], tvx, tvy, tvz)
+    for j in range(3):
+        k = 3 * i + j
+        out[k] = min(JOINT_UPPER[k], max(JOINT_LOWER[k], q[j]))
+        out[12 + k] = dq[j]
+        out[24 + k] = g[_G_SWING_KP + j]
+        out[36 + k] = g[_G_SWING_KD + j]
+
+
+@numba.njit(cache=True, nogil=True)
+def _tick(x: np.ndarray, cmd: np.ndarray, lift: float, mem: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """One control tick of the expert (see :meth:`TrotExpert.act`); updates ``mem``, returns the command."""
+    out = np.zeros(_OUT)
+    r = x[_ROT:_ROT + 9]
+    roll, pitch, yaw = math.atan2(r[7], r[8]), math.asin(max(-1.0, min(1.0, -r[6]))), math.atan2(r[3], r[0])
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    vcx, vcy = cy * cmd[0] - sy * cmd[1], sy * cmd[0] + cy * cmd[1]
+    wrench = _wrench(x, cmd, mem, g, yaw, roll, pitch)
+    legs = np.empty(4)
+    feet_w = np.empty((4, 3))
+    for i in range(4):
+        legs[i] = (mem[_PHASE] + TROT_OFFSETS[i]) % 1.0
+        f = x[_FEET + 3 * i:_FEET + 3 * i + 3]
+        for k in range(3):
+            feet_w[i, k] = x[_POS + k] + r[3 * k] * f[0] + r[3 * k + 1] * f[1] + r[3 * k + 2] * f[2]
+    _stance_torques(x, legs, feet_w, wrench, g, out)
+    out[:12] = x[_Q:_Q + 12]
+    wbx, wby, wbz = x[_ANG_B], x[_ANG_B + 1], x[_ANG_B + 2]
+    vbx, vby, vbz = x[_LIN_B], x[_LIN_B + 1], x[_LIN_B + 2]
+    for i in range(4):
+        if legs[i] < g[_G_DUTY]:
+            # damp joint motion about the rate that keeps the foot still on the ground
+            fx, fy, fz = x[_FEET + 3 * i], x[_FEET + 3 * i + 1], x[_FEET + 3 * i + 2]
+            dq = solve3(x[_JAC + 9 * i:_JAC + 9 * i + 9], -(vbx + wby * fz - wbz * fy), -(vby + wbz * fx - wbx * fz),
+                        -(vbz + wbx * fy - wby * fx))
+            for j in range(3):
+                out[12 + 3 * i + j] = dq[j]
+                out[36 + 3 * i + j] = g[_G_STANCE_KD + j]
+            mem[_WAS_STANCE + i] = 1.0
+            continue
+        start = mem[_SWING_START + 3 * i:_SWING_START + 3 * i + 3]
+        if mem[_WAS_STANCE + i] > 0.5:
+            start[:] = feet_w[i]
+            mem[_WAS_STANCE + i] = 0.0
+        _swing(x, i, legs[i], yaw, vcx, vcy, cmd[2], lift, start, g, out)
+    mem[_PHASE] = (mem[_PHASE] + g[_G_DT] / g[_G_PERIOD_S]) % 1.0
+    return out
+
+
 class TrotExpert:
     """Clock-driven trot controller; one instance per robot and episode."""
 
     def __init__(self, config: TrotExpertConfig | None = None, rate_hz: int = 400):
         self.config = config or TrotExpertConfig()
-        cfg = self.config
         self.dt = 1.0 / rate_hz
-        self.phase = 0.0
-        #: Nominal foot xy per leg in the base frame (below the hip, hip offset included).
-        self._nominal_xy = [leg_fk(i, *STAND_JOINTS[3 * i : 3 * i + 3])[0][:2] for i in range(4)]
-        self._qp = StanceQP(cfg.stance)
-        self._swing_start = [(0.0, 0.0, 0.0)] * 4
-        self._was_stance = [True] * 4
-        self._pos_ref = (0.0, 0.0)
-        self._yaw_ref = 0.0
-        self._prev_cmd = (0.0, 0.0, 0.0)
+        self._gains = _gains(self.config, self.dt)
+        self._mem = np.zeros(_MEMORY)
+        self._mem[_WAS_STANCE:_WAS_STANCE + 4] = 1.0
         self._started = False
         #: Ground forces (world, leg-major x, y, z) the stance QP asked for at the last tick.
         self.last_forces = [0.0] * 12
+
+    @property
+    def phase(self) -> float:
+        """The gait clock in [0, 1): this tick's phase until :meth:`act` advances it."""
+        return float(self._mem[_PHASE])
 
     def leg_phases(self, phase: float | None = None) -> list[float]:
         """Each leg's phase in [0, 1): stance for ``[0, duty)``, swing after."""
@@ -106,14 +375,12 @@ class TrotExpert:
 
     def reset(self, state: TickState) -> None:
         """Start a new episode from ``state``: phase 0, references at the current pose."""
-        self.phase = 0.0
-        self._pos_ref = (state.pos[0], state.pos[1])
-        self._yaw_ref = state.rpy()[2]
-        self._prev_cmd = (0.0, 0.0, 0.0)
-        self._was_stance = [True] * 4
+        mem = self._mem
+        mem[:] = 0.0
+        mem[_POS_REF], mem[_POS_REF + 1] = state.pos[0], state.pos[1]
+        mem[_YAW_REF] = state.rpy()[2]
+        mem[_WAS_STANCE:_WAS_STANCE + 4] = 1.0
         self._started = True
-
-    # control ---------------------------------------------------------------------------------
 
     def act(self, s: TickState, cmd: Sequence[float] | np.ndarray,
             swing_height: float | None = None) -> JointCommand:
@@ -123,217 +390,13 @@ class TrotExpert:
 
         :attr:`phase` read before ``act`` is this tick's gait phase; ``act`` advances the clock.
         """
-        cfg = self.config
         if not self._started:
             self.reset(s)
-        vx, vy, wz = float(cmd[0]), float(cmd[1]), float(cmd[2])
-        roll, pitch, yaw = s.rpy()
-        cy, sy = math.cos(yaw), math.sin(yaw)
-        # commanded twist in the world
-        vcx, vcy = cy * vx - sy * vy, sy * vx + cy * vy
-        wrench = self._wrench(s, vx, vy, wz, vcx, vcy, (roll, pitch, yaw, cy, sy))
-        legs = self.leg_phases()
-        stance = [ph < cfg.duty for ph in legs]
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = s.rot
-        px, py, pz = s.pos
-        feet = s.feet
-        feet_w = [
-            (
-                px + r00 * feet[3 * i] + r01 * feet[3 * i + 1] + r02 * feet[3 * i + 2],
-                py + r10 * feet[3 * i] + r11 * feet[3 * i + 1] + r12 * feet[3 * i + 2],
-                pz + r20 * feet[3 * i] + r21 * feet[3 * i + 1] + r22 * feet[3 * i + 2],
-            )
-            for i in range(4)
-        ]
-        tau_ff = self._stance_torques(s, legs, stance, feet_w, wrench)
-        q_des = list(s.q)
-        dq_des = [0.0] * 12
-        kp = [0.0] * 12
-        kd = [0.0] * 12
-        lift = cfg.swing_height if swing_height is None else float(swing_height)
-        for i in range(4):
-            k = 3 * i
-            if stance[i]:
-                dq_des[k : k + 3] = self._stance_rates(s, i)
-                kd[k : k + 3] = cfg.stance_kd
-                self._was_stance[i] = True
-                continue
-            if self._was_stance[i]:
-                self._swing_start[i] = feet_w[i]
-                self._was_stance[i] = False
-            q_des[k : k + 3], dq_des[k : k + 3] = self._swing_targets(s, i, legs[i], yaw, vcx, vcy, wz, lift)
-            kp[k : k + 3] = cfg.swing_kp
-            kd[k : k + 3] = cfg.swing_kd
-        self.phase = (self.phase + self.dt / cfg.period_s) % 1.0
-        return JointCommand(q_des=q_des, dq_des=dq_des, kp=kp, kd=kd, tau_ff=tau_ff)
-
-    def _wrench(self, s: TickState, vx: float, vy: float, wz: float, vcx: float, vcy: float,
-                attitude: tuple[float, float, float, float, float]) -> list[float]:
-        """The base wrench (world force, torque about the centre of mass) the stance feet should produce:
-        twist tracking with the command's rate of change as feed-forward and a bounded position and yaw
-        integral, PD on height and on a level attitude."""
-        cfg, dt = self.config, self.dt
-        st = cfg.stance
-        roll, pitch, yaw, cy, sy = attitude
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = s.rot
-        px, py, pz = s.pos
-        lvx, lvy, lvz = s.lin_w
-        wwx, wwy, wwz = s.ang_w
-        # the commanded twist's rate of change (feed-forward acceleration)
-        pvx, pvy, _ = self._prev_cmd
-        dvx, dvy = (vx - pvx) / dt, (vy - pvy) / dt
-        self._prev_cmd = (vx, vy, wz)
-        afx = cy * dvx - sy * dvy - wz * vcy
-        afy = sy * dvx + cy * dvy + wz * vcx
-
-        # bounded position reference (integral action on the velocity error), bounded per heading
-        # axis: a small lateral bound keeps a sideways push from being walked back afterwards
-        rx_, ry_ = self._pos_ref[0] + vcx * dt, self._pos_ref[1] + vcy * dt
-        ex, ey = rx_ - px, ry_ - py
-        elon, elat = cy * ex + sy * ey, -sy * ex + cy * ey
-        lim_lon, lim_lat = cfg.max_position_error
-        if abs(elon) > lim_lon or abs(elat) > lim_lat:
-            elon = max(-lim_lon, min(lim_lon, elon))
-            elat = max(-lim_lat, min(lim_lat, elat))
-            ex, ey = cy * elon - sy * elat, sy * elon + cy * elat
-            rx_, ry_ = px + ex, py + ey
-        self._pos_ref = (rx_, ry_)
-        ax = afx + st.kv_xy * (vcx - lvx) + cfg.kp_xy * ex
-        ay = afy + st.kv_xy * (vcy - lvy) + cfg.kp_xy * ey
-        az = st.kp_z * (cfg.body_height - pz) - st.kd_z * lvz
-
-        self._yaw_ref += wz * dt
-        yaw_err = (self._yaw_ref - yaw + math.pi) % (2.0 * math.pi) - math.pi
-        if abs(yaw_err) > cfg.max_yaw_error:
-            yaw_err = math.copysign(cfg.max_yaw_error, yaw_err)
-            self._yaw_ref = yaw + yaw_err
-        # attitude PD in the heading frame (level trunk, heading yaw_ref), back to the world
-        whx, why = cy * wwx + sy * wwy, -sy * wwx + cy * wwy
-        al_x = -st.kp_roll_pitch * roll - st.kd_roll_pitch * whx
-        al_y = -st.kp_roll_pitch * pitch - st.kd_roll_pitch * why
-        al_z = cfg.kp_yaw * yaw_err + st.kd_yaw * (wz - wwz)
-        awx, awy = cy * al_x - sy * al_y, sy * al_x + cy * al_y
-        # torque = R I R^T alpha
-        bx = r00 * awx + r10 * awy + r20 * al_z
-        by = r01 * awx + r11 * awy + r21 * al_z
-        bz = r02 * awx + r12 * awy + r22 * al_z
-        i0, i1, i2, i3, i4, i5, i6, i7, i8 = st.inertia
-        tx, ty, tz = i0 * bx + i1 * by + i2 * bz, i3 * bx + i4 * by + i5 * bz, i6 * bx + i7 * by + i8 * bz
-        m = st.mass
-        return [
-            m * ax, m * ay, m * (az + GRAVITY),
-            r00 * tx + r01 * ty + r02 * tz, r10 * tx + r11 * ty + r12 * tz, r20 * tx + r21 * ty + r22 * tz,
-        ]  # fmt: skip
-
-    def _stance_torques(self, s: TickState, legs: list[float], stance: list[bool],
-                        feet_w: list[tuple[float, float, float]], wrench: list[float]) -> list[float]:
-        """Stance-leg torques ``-Jᵀ Rᵀ f`` of the QP's ground forces (the normal-force bound ramps in
-        after touchdown and out before lift-off); also sets :attr:`last_forces`."""
-        cfg = self.config
-        st, duty = cfg.stance, cfg.duty
-        stance_legs = [i for i in range(4) if stance[i]]
-        tau_ff = [0.0] * 12
-        forces = [0.0] * 12
-        if stance_legs:
-            r00, r01, r02, r10, r11, r12, r20, r21, r22 = s.rot
-            px, py, pz = s.pos
-            ox, oy, oz = st.com_offset
-            cwx = px + r00 * ox + r01 * oy + r02 * oz
-            cwy = py + r10 * ox + r11 * oy + r12 * oz
-            cwz = pz + r20 * ox + r21 * oy + r22 * oz
-            ramp = cfg.force_ramp * duty
-            fz_max = []
-            arms = []
-            for i in stance_legs:
-                edge = min(legs[i], duty - legs[i])
-                fz_max.append(st.fz_max * max(edge / ramp, 0.05) if edge < ramp else st.fz_max)
-                fw = feet_w[i]
-                arms.append((fw[0] - cwx, fw[1] - cwy, fw[2] - cwz))
-            sol = self._qp.forces(np.array(arms), np.array(wrench), np.array(fz_max)).tolist()
-            for i, (gx, gy, gz) in zip(stance_legs, sol, strict=True):
-                forces[3 * i : 3 * i + 3] = (gx, gy, gz)
-                # tau = -J^T R^T f: the leg pushes on the ground with -f
-                fbx = r00 * gx + r10 * gy + r20 * gz
-                fby = r01 * gx + r11 * gy + r21 * gz
-                fbz = r02 * gx + r12 * gy + r22 * gz
-                j = s.jac[i]
-                tau_ff[3 * i] = -(j[0] * fbx + j[3] * fby + j[6] * fbz)
-                tau_ff[3 * i + 1] = -(j[1] * fbx + j[4] * fby + j[7] * fbz)
-                tau_ff[3 * i + 2] = -(j[2] * fbx + j[5] * fby + j[8] * fbz)
-        self.last_forces = forces
-        return tau_ff
-
-    @staticmethod
-    def _stance_rates(s: TickState, i: int) -> tuple[float, float, float]:
-        """Joint rates of stance leg ``i`` that keep its foot still on the ground (the damping's target)."""
-        k = 3 * i
-        feet = s.feet
-        wbx, wby, wbz = s.ang_b
-        vbx, vby, vbz = s.lin_b
-        fx, fy, fz = feet[k], feet[k + 1], feet[k + 2]
-        vfx = -(vbx + wby * fz - wbz * fy)
-        vfy = -(vby + wbz * fx - wbx * fz)
-        vfz = -(vbz + wbx * fy - wby * fx)
-        return solve3(s.jac[i], vfx, vfy, vfz)
-
-    def _swing_targets(self, s: TickState, i: int, leg_phase: float, yaw: float, vcx: float, vcy: float, wz: float,
-                       lift: float) -> tuple[list[float], tuple[float, float, float]]:
-        """Joint angle and rate targets of swing leg ``i``: its toe on a world-frame path from lift-off to
-        a Raibert touchdown point, apex ``lift`` above the ground, through analytic IK."""
-        cfg = self.config
-        duty = cfg.duty
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = s.rot
-        px, py, pz = s.pos
-        lvx, lvy, lvz = s.lin_w
-        wbx, wby, wbz = s.ang_b
-        swing_dur = cfg.period_s * (1.0 - duty)
-        ph = (leg_phase - duty) / (1.0 - duty)
-        t_left = (1.0 - ph) * swing_dur
-        # nominal foot (below the hip) at touchdown, the body moving with the commanded twist
-        c2, s2 = math.cos(yaw + wz * t_left), math.sin(yaw + wz * t_left)
-        nx, ny = self._nominal_xy[i]
-        ux, uy = c2 * nx - s2 * ny, s2 * nx + c2 * ny
-        hx = px + vcx * t_left + ux
-        hy = py + vcy * t_left + uy
-        lim = cfg.placement_limit
-        fbx_ = max(-lim, min(lim, cfg.raibert_gain * (lvx - vcx)))
-        fby_ = max(-lim, min(lim, cfg.raibert_gain * (lvy - vcy)))
-        # half a stance of the hip's travel under the commanded twist, plus feedback
-        half_stance = 0.5 * cfg.period_s * duty
-        tgx = hx + half_stance * (vcx - wz * uy) + fbx_
-        tgy = hy + half_stance * (vcy + wz * ux) + fby_
-        sx, sy_, sz = self._swing_start[i]
-        # horizontal progress completes a little before touchdown
-        hs, dhs = _smoothstep(ph / 0.85)
-        rate = 1.0 / (0.85 * swing_dur)
-        gx = sx + (tgx - sx) * hs
-        gy = sy_ + (tgy - sy_) * hs
-        gvx = (tgx - sx) * dhs * rate
-        gvy = (tgy - sy_) * dhs * rate
-        apex = TOE_RADIUS + lift
-        if ph < 0.5:
-            zs, dzs = _smoothstep(2.0 * ph)
-            gz = sz + (apex - sz) * zs
-            gvz = (apex - sz) * dzs * 2.0 / swing_dur
-        else:
-            end = TOE_RADIUS - cfg.touchdown_depth
-            zs, dzs = _smoothstep(2.0 * ph - 1.0)
-            gz = apex + (end - apex) * zs
-            gvz = (end - apex) * dzs * 2.0 / swing_dur
-        # target and its velocity relative to the moving base, in the base frame
-        dx, dy, dz = gx - px, gy - py, gz - pz
-        bx_ = r00 * dx + r10 * dy + r20 * dz
-        by_ = r01 * dx + r11 * dy + r21 * dz
-        bz_ = r02 * dx + r12 * dy + r22 * dz
-        ex_, ey_, ez_ = gvx - lvx, gvy - lvy, gvz - lvz
-        tvx = r00 * ex_ + r10 * ey_ + r20 * ez_ - (wby * bz_ - wbz * by_)
-        tvy = r01 * ex_ + r11 * ey_ + r21 * ez_ - (wbz * bx_ - wbx * bz_)
-        tvz = r02 * ex_ + r12 * ey_ + r22 * ez_ - (wbx * by_ - wby * bx_)
-        qa, qb, qc = leg_ik(i, bx_, by_, bz_)
-        k = 3 * i
-        q = [min(JOINT_UPPER[k], max(JOINT_LOWER[k], qa)), min(JOINT_UPPER[k + 1], max(JOINT_LOWER[k + 1], qb)),
-             min(JOINT_UPPER[k + 2], max(JOINT_LOWER[k + 2], qc))]
-        return q, solve3(s.jac[i], tvx, tvy, tvz)
+        lift = self.config.swing_height if swing_height is None else float(swing_height)
+        out = _tick(_pack(s), np.array((float(cmd[0]), float(cmd[1]), float(cmd[2]))), lift, self._mem,
+                    self._gains).tolist()
+        self.last_forces = out[60:72]
+        return JointCommand(q_des=out[0:12], dq_des=out[12:24], kp=out[24:36], kd=out[36:48], tau_ff=out[48:60])
 
 
 class ExpertController:
