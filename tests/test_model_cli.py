@@ -9,10 +9,12 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 import typer
+from oscdata.cli import common
 from oscdata.cli import models as models_cli
 from oscdata.cli import train as train_cli
 from typer.testing import CliRunner
@@ -29,6 +31,16 @@ app.add_typer(models_cli.app, name="models")
 runner = CliRunner()
 
 FAST = ["--epochs", "2", "--samples-per-epoch", "128", "--batch-size", "64", "--threads", "1"]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def wide_console() -> Iterator[None]:
+    """Tables rendered 200 columns wide, whatever terminal or ``COLUMNS`` the test process inherited (rich
+    reads both, and a narrow one wraps the cells the tests look for)."""
+    with pytest.MonkeyPatch.context() as mp:
+        for c in (common.console, common.err_console):
+            mp.setattr(c, "_width", 200)
+        yield
 
 
 def _dataset(root: Path, layout=QUADRUPED, n: int = 3, length: int = 300) -> Path:
@@ -132,3 +144,19 @@ def test_sigint_exits_cleanly_and_resume_finishes_with_the_same_weights(trained:
 
     assert digest(tmp_path / "m") == digest(tmp_path / "straight")
     assert json.loads((tmp_path / "m" / "trot" / mid / "training.json").read_text())["sessions"] == 2
+
+
+@pytest.mark.filterwarnings("ignore:.*truncated or damaged MCAP")
+def test_a_failed_train_leaves_no_partial_window_store(tmp_path: Path) -> None:
+    ds = _dataset(tmp_path / "ds")
+    manifest = json.loads((ds / "manifest.json").read_text())
+    damaged = ds / manifest["episodes"][1]["mcap"]  # the store build has copied episode 0 when it reads this
+    damaged.write_bytes(damaged.read_bytes()[: damaged.stat().st_size // 2])
+    out = tmp_path / "models"
+    r = runner.invoke(app, ["train", str(ds), "--preset", "trot", "--out", str(out), *FAST])
+    assert r.exit_code == 1 and "Traceback" not in r.output
+    last = " ".join(r.output.split()).rsplit("error: ", 1)[-1]
+    assert "episode_000001.mcap" in last and "damaged" in last
+    cache = out / ".windows"
+    assert cache.is_dir() and list(cache.iterdir()) == []  # no store, complete or partial
+    assert not list(out.glob("trot/*")) and not list(out.glob("trot/.*"))  # training never started

@@ -17,7 +17,7 @@ from typer.testing import CliRunner
 from oscdata.drive import DriveAnalysis
 from oscdata.errors import OscError
 from oscdata.io.dataset import write_dataset
-from oscdata.io.mcap_reader import read_columns
+from oscdata.io.mcap import read_columns
 from oscdata.io.runlog import read_run
 from oscdata.jobs.replay import read_log, replay, replay_episode
 from oscdata.jobs.walk import deploy_trot, walking_config

@@ -15,9 +15,7 @@ import pyarrow.parquet as pq
 from ..errors import OscError
 from ..layout import Episode, Layout
 from .atomic import atomic_dir, json_text, write_json_atomic
-from .mcap_reader import McapFile, read_columns, read_episode
-from .mcap_writer import write_episode
-from .topics import LATENT_TOPIC, latent_topic
+from .mcap import LATENT_TOPIC, McapFile, latent_topic, read_columns, read_episode, write_episode
 
 RUN_MCAP = "run.mcap"
 METRICS = "metrics.json"

@@ -4,17 +4,68 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields, replace
-from typing import Any
+from enum import Enum, StrEnum
+from typing import Any, TypedDict, cast
 
 from ..errors import OscError
-from ..windows import WindowSpec
+from ..windows import WindowSpec, WindowSpecDict
 from ..windows import preset as window_preset
 
-#: Format tag of ``config.json``.
-CONFIG_FORMAT = "oscdata-model-v1"
 #: Length of a model id in hex digits.
 ID_LENGTH = 12
+
+
+class Activation(StrEnum):
+    """The nonlinearity between the layers of the encoder, decoder and predictor MLPs."""
+
+    ELU = "elu"
+    RELU = "relu"
+    TANH = "tanh"
+    SILU = "silu"
+
+
+ACTIVATIONS = tuple(a.value for a in Activation)
+
+
+class ModelConfigDict(TypedDict):
+    """A :class:`ModelConfig` as plain data."""
+
+    latent_dim: int
+    encoder_hidden: list[int]
+    decoder_hidden: list[int]
+    predictor_hidden: list[int] | None
+    activation: str
+
+
+class TrainConfigDict(TypedDict):
+    """A :class:`TrainConfig` as plain data."""
+
+    epochs: int
+    batch_size: int
+    lr: float
+    weight_decay: float
+    beta: float
+    gamma: float
+    kl_warmup_epochs: int
+    lr_floor: float
+    grad_clip: float | None
+    samples_per_epoch: int | None
+    val_max_windows: int | None
+    patience: int
+    min_delta: float
+    threads: int
+
+
+class RecipeDict(TypedDict):
+    """A :class:`Recipe` as plain data: the ``recipe`` of ``config.json``, and what a model id hashes."""
+
+    preset: str
+    window: WindowSpecDict
+    model: ModelConfigDict
+    train: TrainConfigDict
+    extras: dict[str, Any]
 
 
 @dataclass(frozen=True)
@@ -26,7 +77,7 @@ class ModelConfig:
     decoder_hidden: tuple[int, ...]
     #: hidden sizes of the performance predictor g_pp(z); ``None`` trains without one
     predictor_hidden: tuple[int, ...] | None
-    activation: str = "elu"
+    activation: Activation = Activation.ELU
 
     def validate(self) -> None:
         """A clear error for impossible sizes."""
@@ -38,9 +89,6 @@ class ModelConfig:
                 raise OscError(f"model: {name} must be positive integers, got {list(sizes)}")
         if self.activation not in ACTIVATIONS:
             raise OscError(f"model: unknown activation {self.activation!r}; choose {', '.join(ACTIVATIONS)}")
-
-
-ACTIVATIONS = ("elu", "relu", "tanh", "silu")
 
 
 @dataclass(frozen=True)
@@ -99,19 +147,22 @@ class Recipe:
         if self.model.predictor_hidden is not None and not self.window.contact_horizon:
             raise OscError("model: a performance predictor needs contact targets (window contact horizon J > 0)")
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> RecipeDict:
         """Plain data for ``config.json`` (lists for tuples)."""
-        return {"preset": self.preset, "window": self.window.to_dict(), "model": _plain(asdict(self.model)),
-                "train": _plain(asdict(self.train)), "extras": _plain(self.extras)}
+        return {"preset": self.preset, "window": self.window.to_dict(),
+                "model": cast(ModelConfigDict, _plain(asdict(self.model))),
+                "train": cast(TrainConfigDict, _plain(asdict(self.train))), "extras": _plain(self.extras)}
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> Recipe:
+    def from_dict(cls, d: Mapping[str, Any]) -> Recipe:
         """Inverse of :meth:`to_dict`."""
         try:
             model = dict(d["model"])
             for k in ("encoder_hidden", "decoder_hidden", "predictor_hidden"):
                 if model.get(k) is not None:
                     model[k] = tuple(model[k])
+            if model.get("activation") in ACTIVATIONS:  # anything else is reported by validate()
+                model["activation"] = Activation(model["activation"])
             recipe = cls(preset=d["preset"], window=WindowSpec.from_dict(d["window"]),
                          model=ModelConfig(**_known(ModelConfig, model)),
                          train=TrainConfig(**_known(TrainConfig, d["train"])), extras=dict(d.get("extras", {})))
@@ -132,7 +183,7 @@ class Recipe:
         return out
 
 
-def _known(cls: type, d: dict[str, Any]) -> dict[str, Any]:
+def _known(cls: type, d: Mapping[str, Any]) -> Mapping[str, Any]:
     names = {f.name for f in fields(cls)}
     unknown = sorted(set(d) - names)
     if unknown:
@@ -141,6 +192,8 @@ def _known(cls: type, d: dict[str, Any]) -> dict[str, Any]:
 
 
 def _plain(v: Any) -> Any:
+    if isinstance(v, Enum):
+        return v.value
     if isinstance(v, dict):
         return {k: _plain(x) for k, x in v.items()}
     if isinstance(v, list | tuple):
@@ -179,7 +232,7 @@ def preset(name: str) -> Recipe:
     return recipe
 
 
-def canonical_json(obj: Any) -> str:
+def canonical_json(obj: object) -> str:
     """Sorted, compact JSON: the text content hashes are taken of."""
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
 

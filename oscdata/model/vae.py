@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import TypedDict, cast
 
 import torch
 import torch.nn.functional as F
@@ -10,9 +11,22 @@ from torch import nn
 
 from ..errors import OscError
 from ..windows import WindowSpec
-from .config import ModelConfig
+from .config import Activation, ModelConfig
 
-_ACT: dict[str, type[nn.Module]] = {"elu": nn.ELU, "relu": nn.ReLU, "tanh": nn.Tanh, "silu": nn.SiLU}
+_ACT: dict[Activation, type[nn.Module]] = {Activation.ELU: nn.ELU, Activation.RELU: nn.ReLU,
+                                           Activation.TANH: nn.Tanh, Activation.SILU: nn.SiLU}
+
+
+class ModelDimsDict(TypedDict):
+    """:class:`ModelDims` as plain data (the ``dims`` of ``config.json``)."""
+
+    history: int
+    input_features: int
+    target_steps: int
+    target_features: int
+    action_dim: int
+    contact_steps: int
+    contact_feet: int
 
 
 @dataclass(frozen=True)
@@ -41,12 +55,12 @@ class ModelDims:
             contact_feet=layout.field(spec.contact).size if spec.contact else 0,
         )
 
-    def to_dict(self) -> dict[str, int]:
+    def to_dict(self) -> ModelDimsDict:
         """Plain data."""
-        return asdict(self)
+        return cast(ModelDimsDict, asdict(self))
 
 
-def mlp(sizes: list[int], activation: str) -> nn.Sequential:
+def mlp(sizes: list[int], activation: Activation) -> nn.Sequential:
     """Linear layers of ``sizes`` with ``activation`` between them (none after the last)."""
     layers: list[nn.Module] = []
     for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
