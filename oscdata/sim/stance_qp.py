@@ -79,6 +79,15 @@ class StanceConfig:
             raise ConfigError("stance setting inertia", self.inertia, "9 values (row-major 3x3)")
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """``a · b`` as a loop: for vectors this short, BLAS's call costs more than the product."""
+    acc = 0.0
+    for i in range(len(a)):
+        acc += a[i] * b[i]
+    return acc
+
+
 @numba.njit(cache=True, nogil=True)
 def _solve_square(a: np.ndarray, b: np.ndarray, dim: int) -> np.ndarray:
     """``x`` with ``a[:dim, :dim] x = b[:dim]`` by Gaussian elimination with partial pivoting (``a``, ``b``
@@ -126,7 +135,7 @@ def solve_qp(g: np.ndarray, a: np.ndarray, ct: np.ndarray, b: np.ndarray) -> tup
         p, worst = -1, -_TOL
         for j in range(m):
             if not active[j]:
-                s = ct[j] @ x - b[j]
+                s = _dot(ct[j], x) - b[j]
                 if s < worst:
                     p, worst = j, s
         if p < 0:
@@ -150,8 +159,8 @@ def solve_qp(g: np.ndarray, a: np.ndarray, ct: np.ndarray, b: np.ndarray) -> tup
                     t = lam[order[q]] / -sol[n + q]
                     if t < t1:
                         t1, drop = t, q
-            cz = ct[p] @ z
-            t2 = (b[p] - ct[p] @ x) / cz if cz > 1e-14 else np.inf
+            cz = _dot(ct[p], z)
+            t2 = (b[p] - _dot(ct[p], x)) / cz if cz > 1e-14 else np.inf
             if t1 == np.inf and t2 == np.inf:
                 return x, False
             t = min(t1, t2)
@@ -195,10 +204,16 @@ def stance_forces(arms: np.ndarray, wrench: np.ndarray, fz_max: np.ndarray, prio
             ct[6 * i + r, c + 2] = _FRICTION_ROWS[r][2] * (friction if r >= 2 else 1.0)
         b[6 * i] = min(fz_min, fz_max[i])
         b[6 * i + 1] = -fz_max[i]
-    aw = amat.T * weights
-    g = aw @ amat
-    rhs = aw @ wrench
+    # G = AᵀWA + λI, rhs = AᵀWw + λ f_prior, as loops (12×12 at most: BLAS's call costs more)
+    g = np.zeros((3 * n, 3 * n))
+    rhs = np.zeros(3 * n)
     for k in range(3 * n):
+        for r in range(6):
+            awk = amat[r, k] * weights[r]
+            if awk != 0.0:
+                rhs[k] += awk * wrench[r]
+                for j in range(3 * n):
+                    g[k, j] += awk * amat[r, j]
         g[k, k] += regularisation
         rhs[k] += regularisation * prior.ravel()[k]
     x, ok = solve_qp(g, rhs, ct, b)

@@ -311,9 +311,10 @@ def _swing(x: np.ndarray, i: int, leg_phase: float, yaw: float, vcx: float, vcy:
 
 
 @numba.njit(cache=True, nogil=True)
-def _tick(x: np.ndarray, cmd: np.ndarray, lift: float, mem: np.ndarray, g: np.ndarray) -> np.ndarray:
+def _tick(x: np.ndarray, vx: float, vy: float, wz: float, lift: float, mem: np.ndarray, g: np.ndarray) -> np.ndarray:
     """One control tick of the expert (see :meth:`TrotExpert.act`); updates ``mem``, returns the command."""
     out = np.zeros(_OUT)
+    cmd = np.array((vx, vy, wz))
     r = x[_ROT:_ROT + 9]
     roll, pitch, yaw = math.atan2(r[7], r[8]), math.asin(max(-1.0, min(1.0, -r[6]))), math.atan2(r[3], r[0])
     cy, sy = math.cos(yaw), math.sin(yaw)
@@ -393,8 +394,7 @@ class TrotExpert:
         if not self._started:
             self.reset(s)
         lift = self.config.swing_height if swing_height is None else float(swing_height)
-        out = _tick(_pack(s), np.array((float(cmd[0]), float(cmd[1]), float(cmd[2]))), lift, self._mem,
-                    self._gains).tolist()
+        out = _tick(_pack(s), float(cmd[0]), float(cmd[1]), float(cmd[2]), lift, self._mem, self._gains).tolist()
         self.last_forces = out[60:72]
         return JointCommand(q_des=out[0:12], dq_des=out[12:24], kp=out[24:36], kd=out[36:48], tau_ff=out[48:60])
 
