@@ -290,8 +290,8 @@ class QuadrupedSim:
         cid, robot = self.client, self.robot
         kp, kd = cmd.kp, cmd.kd
         # tau = kp q_des + kd dq_des + ff - kp q - kd dq: fold the constant part once per tick
-        const = [p * a + d * b + f for p, a, d, b, f in zip(kp, cmd.q_des, kd, cmd.dq_des, cmd.tau_ff, strict=True)]
-        gains = list(zip(const, kp, kd, TORQUE_LIMITS, strict=True))
+        # (the per-step loops run 2,000 times a simulated second: plain zips, no strict checks)
+        const = [p * a + d * b + f for p, a, d, b, f in zip(kp, cmd.q_des, kd, cmd.dq_des, cmd.tau_ff)]  # noqa: B905
         lowest = _LOWEST_LIMIT
         n = self.config.substeps
         taus = []
@@ -302,13 +302,13 @@ class QuadrupedSim:
         for sub in range(n):
             if sub:
                 states = pb.getJointStates(robot, joints, physicsClientId=cid)
-            tau = [c - p * s[0] - d * s[1] for (c, p, d, _), s in zip(gains, states, strict=True)]
+            tau = [c - p * s[0] - d * s[1] for c, p, d, s in zip(const, kp, kd, states)]  # noqa: B905
             # cheap test against the smallest limit first; the exact one only when it fails
             if (max(tau) > lowest or min(tau) < -lowest) and any(
-                t > g[3] or t < -g[3] for t, g in zip(tau, gains, strict=True)
+                t > lim or t < -lim for t, lim in zip(tau, TORQUE_LIMITS)  # noqa: B905
             ):
                 clipped = True
-                tau = [min(g[3], max(-g[3], t)) for t, g in zip(tau, gains, strict=True)]
+                tau = [min(lim, max(-lim, t)) for t, lim in zip(tau, TORQUE_LIMITS)]  # noqa: B905
             taus.append(tau)
             pb.setJointMotorControlArray(robot, joints, mode, forces=tau, physicsClientId=cid)
             if self._push_steps_left:
@@ -321,7 +321,7 @@ class QuadrupedSim:
         if self.torque_log is not None:
             self.torque_log.extend(taus)
         inv_n = 1.0 / n
-        return [sum(col) * inv_n for col in zip(*taus, strict=True)], clipped
+        return [sum(col) * inv_n for col in zip(*taus)], clipped  # noqa: B905
 
     # sensing ---------------------------------------------------------------------------------
 

@@ -135,9 +135,22 @@ _MEMORY = 23
 _OUT = 72
 
 
-def _pack(s: TickState) -> np.ndarray:
-    return np.array((*s.rot, *s.pos, *s.lin_w, *s.ang_w, *s.lin_b, *s.ang_b, *s.feet, *s.jac[0], *s.jac[1],
-                     *s.jac[2], *s.jac[3], *s.q))
+@numba.njit(cache=True, nogil=True)
+def _pack(rot: tuple, pos: tuple, lin_w: tuple, ang_w: tuple, lin_b: tuple, ang_b: tuple, feet: tuple, jac: tuple,
+          q: tuple) -> np.ndarray:
+    """The sensed state's fields in one array (taking them as tuples costs less than building it in Python)."""
+    x = np.empty(_STATE)
+    for k in range(9):
+        x[_ROT + k] = rot[k]
+    for k in range(3):
+        x[_POS + k], x[_LIN_W + k], x[_ANG_W + k] = pos[k], lin_w[k], ang_w[k]
+        x[_LIN_B + k], x[_ANG_B + k] = lin_b[k], ang_b[k]
+    for k in range(12):
+        x[_FEET + k], x[_Q + k] = feet[k], q[k]
+    for leg in range(4):
+        for k in range(9):
+            x[_JAC + 9 * leg + k] = jac[leg][k]
+    return x
 
 
 @numba.njit(cache=True, nogil=True)
@@ -311,8 +324,10 @@ def _swing(x: np.ndarray, i: int, leg_phase: float, yaw: float, vcx: float, vcy:
 
 
 @numba.njit(cache=True, nogil=True)
-def _tick(x: np.ndarray, vx: float, vy: float, wz: float, lift: float, mem: np.ndarray, g: np.ndarray) -> np.ndarray:
-    """One control tick of the expert (see :meth:`TrotExpert.act`); updates ``mem``, returns the command."""
+def _tick(state: tuple, vx: float, vy: float, wz: float, lift: float, mem: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """One control tick of the expert (see :meth:`TrotExpert.act`) from the sensed state's fields; updates
+    ``mem``, returns the command."""
+    x = _pack(*state)
     out = np.zeros(_OUT)
     cmd = np.array((vx, vy, wz))
     r = x[_ROT:_ROT + 9]
@@ -394,7 +409,8 @@ class TrotExpert:
         if not self._started:
             self.reset(s)
         lift = self.config.swing_height if swing_height is None else float(swing_height)
-        out = _tick(_pack(s), float(cmd[0]), float(cmd[1]), float(cmd[2]), lift, self._mem, self._gains).tolist()
+        state = (s.rot, s.pos, s.lin_w, s.ang_w, s.lin_b, s.ang_b, tuple(s.feet), tuple(s.jac), tuple(s.q))
+        out = _tick(state, float(cmd[0]), float(cmd[1]), float(cmd[2]), lift, self._mem, self._gains).tolist()
         self.last_forces = out[60:72]
         return JointCommand(q_des=out[0:12], dq_des=out[12:24], kp=out[24:36], kd=out[36:48], tau_ff=out[48:60])
 
