@@ -99,8 +99,8 @@ class RolloutResult:
     fall_tick: int | None
     fall_reason: str | None
     clipped_ticks: int
-    #: the largest |joint torque| / limit over the ticks (torques as applied, averaged over each tick)
-    peak_torque_ratio: float
+    #: the largest |joint torque| / limit over the recorded ticks (torques as logged); None without rows
+    peak_torque_ratio: float | None
     rows: np.ndarray | None
 
     @property
@@ -145,7 +145,6 @@ def rollout(
     fall_tick: int | None = None
     fall_reason: str | None = None
     clipped_ticks = 0
-    peaks = [0.0] * len(TORQUE_LIMITS)
     reported = 0
     k = 0
     while k < ticks:
@@ -165,7 +164,6 @@ def rollout(
         push_now = sim.push_force
         tau, clipped = sim.step(servo)
         clipped_ticks += clipped
-        peaks = [p if p >= abs(t) else abs(t) for p, t in zip(peaks, tau, strict=True)]
         if rows is not None:
             s = state
             rows[k] = (
@@ -180,6 +178,8 @@ def rollout(
             reported = k
     if progress is not None and k > reported:
         progress(k - reported)
-    # max over ticks of |t| / limit, per joint, is max |t| / limit: division by a constant keeps the order
-    peak = max(p / lim for p, lim in zip(peaks, TORQUE_LIMITS, strict=True))
+    peak = None
+    if rows is not None and k:
+        torque = QUADRUPED.slices(QUADRUPED.names)["joint_torque"]
+        peak = float((np.abs(rows[:k, torque]) / np.array(TORQUE_LIMITS, dtype=np.float32)).max())
     return RolloutResult(k, fall_tick, fall_reason, clipped_ticks, peak, rows)

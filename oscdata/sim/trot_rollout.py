@@ -179,7 +179,7 @@ def simulate_trot_episode(
         "fall_tick": run.fall_tick,
         "fall_reason": run.fall_reason,
         "clipped_ticks": int(run.clipped_ticks),
-        "max_torque_ratio": run.peak_torque_ratio,
+        "max_torque_ratio": run.peak_torque_ratio or 0.0,
         "initial_heading": heading,
         "command_segments": [
             {"tick": t, "twist": list(target)}
