@@ -1,4 +1,4 @@
-"""Trot generation throughput against bare pybullet stepping of the same A1 (target ratio >= 0.5).
+"""Trot generation throughput against bare pybullet stepping of the same A1 (target ratio >= 0.7).
 
 Bare: a replay of the per-physics-step joint torques recorded from a trot of the expert, so
 pybullet does exactly the same physics (same contacts, bit-identical trajectory, checked) at the
