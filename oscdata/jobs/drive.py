@@ -12,7 +12,6 @@ from ..errors import ConfigError, OscError
 from ..io.dataset import Dataset
 from ..layout import QUADRUPED
 from ..model import LoadedModel, load, set_drive
-from ..model.files import read_training
 from ..progress import Progress
 from ..windows.index import split_episodes
 
@@ -52,7 +51,7 @@ def analyse_model_drive(loaded: LoadedModel, dataset: str | Path, *, minutes: fl
 
 def training_dataset(loaded: LoadedModel) -> Path | None:
     """The dataset a model was trained on, if its recorded path still exists."""
-    path = read_training(loaded.path)["dataset"].get("path")
+    path = loaded.training["dataset"].get("path")
     if path and (Path(path) / "manifest.json").is_file():
         return Path(path)
     return None

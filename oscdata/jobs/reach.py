@@ -23,7 +23,6 @@ from ..errors import OscError
 from ..io.runlog import LatentLog, RunRecord, write_run, write_run_set_summary
 from ..layout import ARM, Episode
 from ..model import LoadedModel
-from ..model.files import read_training
 from ..progress import Progress
 from ..sim.arm import JointReachEnv
 from ..sim.arm_config import JointReachConfig
@@ -114,7 +113,7 @@ def _run_info(planner: ReachPlanner, run: ReachRun, env: JointReachEnv) -> RunRe
         "kind": "reach",
         "package_version": __version__,
         "model": {"id": loaded.model_id, "name": loaded.config.get("name"), "path": str(loaded.path),
-                  "latent_dim": planner.latent_dim, "dataset": read_training(loaded.path)["dataset"]},
+                  "latent_dim": planner.latent_dim, "dataset": loaded.training["dataset"]},
         "drive": {"equation": "Eq. 9", "dims": list(DRIVE_DIMS),
                   "note": "with a latent larger than 2, Eq. 9 drives dimensions 0 and 1 and the others move "
                           "linearly from start to goal"},

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, TypedDict, cast
 
 from ..errors import FormatError
-from ..windows import DatasetRef, WindowStore
+from ..windows import DatasetRef, NormStats, WindowStore
 from .config import Recipe, RecipeDict
 from .vae import ModelDims, ModelDimsDict
 
@@ -39,17 +39,6 @@ class FeatureNames(TypedDict):
     target: list[str]
     action: list[str]
     contact: list[str]
-
-
-class NormStats(TypedDict):
-    """The training-split statistics inputs, targets and actions are normalised with."""
-
-    x_mean: list[float]
-    x_std: list[float]
-    y_mean: list[float]
-    y_std: list[float]
-    a_mean: list[float]
-    a_std: list[float]
 
 
 class DriveSlot(TypedDict, total=False):

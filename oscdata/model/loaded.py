@@ -13,7 +13,7 @@ from safetensors.torch import load_file
 from ..errors import FormatError
 from ..windows import WindowSpec
 from .config import Recipe
-from .files import CONFIG_FORMAT, WEIGHTS, DriveSlot, ModelConfigJSON, NormStats
+from .files import CONFIG_FORMAT, WEIGHTS, DriveSlot, ModelConfigJSON, NormStats, TrainingJSON, read_training
 from .registry import resolve
 from .vae import BetaVAE, ModelDims
 
@@ -68,6 +68,11 @@ class LoadedModel:
     def drive(self) -> DriveSlot | None:
         """The drive-dimension analysis stored with the model, if any."""
         return self.config.get("drive")
+
+    @property
+    def training(self) -> TrainingJSON:
+        """The model's ``training.json``: its dataset, seed, epochs and final metrics."""
+        return read_training(self.path)
 
     def planner(self) -> PlanStep:
         """A batch-1 closed-loop step function (see :class:`PlanStep`)."""

@@ -45,8 +45,9 @@ class DatasetRef(TypedDict):
     path: NotRequired[str]
 
 
-class StoreStats(TypedDict):
-    """Training-split statistics: means and standard deviations (constant columns: std 1)."""
+class NormStats(TypedDict):
+    """The training-split statistics inputs, targets and actions are normalised with (constant columns:
+    std 1); a model's ``config.json`` carries them too."""
 
     x_mean: list[float]
     x_std: list[float]
@@ -54,6 +55,11 @@ class StoreStats(TypedDict):
     y_std: list[float]
     a_mean: list[float]
     a_std: list[float]
+
+
+class StoreStats(NormStats):
+    """The normalisation statistics and how they were measured."""
+
     windows_sampled: int
     #: input feature names whose std was replaced by 1
     constant_columns: list[str]

@@ -126,9 +126,7 @@ class _Walker:
                 if subdesc[0] == Nodetype.BASE:
                     kind = subdesc[1][0]
                     if kind == "string":
-                        self.constants[path] = list(val)
-                        for item in val:
-                            pos = _up(pos, 4) + 4 + len(item.encode()) + 1
+                        pos = self.strings(path, val, pos)
                         aligned = 1
                     else:
                         self.slot(path, pos, kind, (length,))
@@ -148,9 +146,7 @@ class _Walker:
                 if subdesc[0] == Nodetype.BASE:
                     kind = subdesc[1][0]
                     if kind == "string":
-                        self.constants[path] = list(val)
-                        for item in val:
-                            pos = _up(pos, 4) + 4 + len(item.encode()) + 1
+                        pos = self.strings(path, val, pos)
                         aligned = 1
                     else:
                         before = align(subdesc, store)
@@ -169,6 +165,13 @@ class _Walker:
             if fnext is not None and aligned < (nxt := align(fnext[1], store)):
                 pos = _up(pos, nxt)
                 aligned = nxt
+        return pos
+
+    def strings(self, path: str, values: list[str], pos: int) -> int:
+        """A string array or sequence's elements (constants of the layout); the position after them."""
+        self.constants[path] = list(values)
+        for item in values:
+            pos = _up(pos, 4) + 4 + len(item.encode()) + 1
         return pos
 
     def item(self, typename: str, value: object, pos: int, path: str) -> int:
