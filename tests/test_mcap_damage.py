@@ -33,7 +33,7 @@ from oscdata.io.rosbag_import import import_rosbag, load_mapping
 from oscdata.layout import ARM, QUADRUPED, Episode, Layout
 from oscdata.layout.synthetic import random_episode
 
-EXAMPLES = 100  # per robot
+EXAMPLES = 150  # per robot: a few hundred damaged files in all
 CHUNK_SIZE = 16384  # several chunks, each with its message indexes, in a small file
 EPISODE = "mcap/episode_000000.mcap"
 ROBOTS = {"a1": (QUADRUPED, 40), "panda": (ARM, 100)}
