@@ -2,12 +2,12 @@
 
     python benchmarks/walk_sweeps.py MODEL [--root models] [--injection lock|dim] [--tracking wbc|joint]
         [--walk-s 60] [--sweep-s 20] [--runs-dir DIR] [--json OUT.json] [--dataset DIR]
+        [--speed-tolerance 0.2] [--no-twist]
 
-Checks (:mod:`oscdata.jobs.sweeps`): 60 s at v_x = 0.3 m/s without a fall and within
-30 % of the command, the secondary latent dimension lagging the drive by 90° ± 25°, mean
-swing-foot height strictly increasing over amplitudes 0.5–1.25× natural, step frequency within
-15 % of 1/T over periods 0.8–1.2× natural, and a halt (< 0.05 m/s, no fall) when the amplitude
-ramps to zero and stays there. The drive analysis runs first if the model has none.
+Checks (:mod:`oscdata.jobs.sweeps`, whose docstring lists them): a 60 s walk at v_x = 0.3 m/s
+(speed, heading, secondary lag, touchdown-phase spread), amplitude, period and stance-tick sweeps,
+a halt when the amplitude ramps to zero and stays there, and twist following. With ``--runs-dir``
+an interrupted sweep resumes. The drive analysis runs first if the model has none.
 """
 
 from __future__ import annotations
@@ -40,6 +40,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--sweep-s", type=float, default=20.0)
     ap.add_argument("--runs-dir", default=None)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--speed-tolerance", type=float, default=0.2, help="relative forward-speed error allowed")
+    ap.add_argument("--no-twist", action="store_true", help="skip the twist-following runs")
     args = ap.parse_args(argv)
     loaded, drive, analysed = ensure_drive(args.model, root=args.root, dataset=args.dataset)
     print(f"model {loaded.model_id}: drive dim {drive.dim} (natural period {drive.period_s:.3f} s, amplitude "
@@ -51,19 +53,30 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         print(f"{name:>16}: " + "  ".join(f"{k}={_fmt(v)}" for k, v in s.items()), flush=True)
 
     res = walking_sweeps(loaded, drive, cfg, walk_s=args.walk_s, sweep_s=args.sweep_s, runs_dir=args.runs_dir,
-                         on_run=on_run)
+                         speed_tolerance=args.speed_tolerance, twist=not args.no_twist, on_run=on_run)
     w = res["walk"]
-    print(f"walk {args.walk_s:g} s: fell={w['fell']}  mean forward speed {_fmt(w['mean_forward_speed_mps'])} m/s "
-          f"(pass {w['pass_speed']})  secondary lag {_fmt(w['secondary_lag_deg'])}° (pass {w['pass_lag']})")
-    print(f"amplitude sweep swing heights {[_fmt(h) for h in res['amplitude']['swing_heights_m']]} m "
-          f"(pass {res['amplitude']['pass_increasing']})")
-    print(f"period sweep relative step-frequency errors {res['period']['relative_frequency_error']} "
-          f"(pass {res['period']['pass_within_15pct']})")
+    print(f"walk {args.walk_s:g} s: fell={w['fell']}  forward speed {_fmt(w['mean_forward_speed_mps'])} m/s "
+          f"(pass {w['pass_speed']})  heading change {_fmt(w['heading_change_deg'])}° (pass {w['pass_heading']})  "
+          f"secondary lag {_fmt(w['secondary_lag_deg'])}° (pass {w['pass_lag']})  touchdown spread "
+          f"{[_fmt(s) for s in w['touchdown_spread_deg'] or []]}° (pass {w['pass_touchdown_spread']})")
+    a = res["amplitude"]
+    print(f"amplitude sweep: swing heights {[_fmt(h) for h in a['swing_heights_m']]} m, apexes "
+          f"{[_fmt(h) for h in a['swing_apex_m']]} m (no fall {a['pass_no_fall']}, increasing {a['pass_increasing']}, "
+          f"apex {a['pass_apex']})")
+    p = res["period"]
+    print(f"period sweep: per-foot step-frequency errors {p['relative_frequency_error']} "
+          f"(no fall {p['pass_no_fall']}, within 15 % {p['pass_within_15pct']})")
+    st = res["stance"]
+    print(f"stance sweep: full-support fractions {[_fmt(f) for f in st['full_support_fraction']]} "
+          f"(no fall {st['pass_no_fall']}, increasing {st['pass_increasing']})")
     h = res["halt"]
     print(f"amplitude ramp to 0 and hold: fell={h['fell']} final speed {_fmt(h['final_speed_mps'])} m/s "
           f"(pass {h['pass_halt']})")
     r = res["ramp"]
     print(f"amplitude ramp to 0 over the whole run: fell={r['fell']} final speed {_fmt(r['final_speed_mps'])} m/s")
+    if "twist" in res:
+        for c, t in res["twist"]["runs"].items():
+            print(f"twist {c}: {t['judged']} {_fmt(t[t['judged']])} for {t['commanded']:g} (pass {t['pass']})")
     print(f"all pass: {res['all_pass']}")
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2, sort_keys=True) + "\n")

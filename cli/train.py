@@ -83,6 +83,7 @@ def train(
     seed: int = typer.Option(0, "--seed", help="seed of weights, sampling noise and shuffling"),
     epochs: int | None = typer.Option(None, "--epochs", help="maximum epochs (default: the preset's)"),
     latent_dim: int | None = typer.Option(None, "--latent-dim", help="latent dimensions (trot 8, reach 4)"),
+    beta: float | None = typer.Option(None, "--beta", help="weight of the KL term (default: the preset's)"),
     out: Path = typer.Option(Path("models"), "--out", help="model registry root"),
     name: str | None = typer.Option(None, "--name", help="model name (default: the preset)"),
     resume: bool = typer.Option(False, "--resume", help="continue an interrupted run of this model"),
@@ -100,7 +101,7 @@ def train(
     if chosen is None:
         raise OscError(f"no default preset for robot {robot}; pass --preset")
     recipe = model_preset(chosen).with_overrides(epochs=epochs, latent_dim=latent_dim, batch_size=batch_size,
-                                                 samples_per_epoch=samples_per_epoch, threads=threads)
+                                                 beta=beta, samples_per_epoch=samples_per_epoch, threads=threads)
     if recipe.window.robot != robot:
         raise OscError(f"preset {chosen} is for the {recipe.window.robot} robot, but {dataset} holds {robot} data")
     cache = windows_cache or out / ".windows"

@@ -14,8 +14,16 @@ import typer
 from oscdata.cli.deploy import app as deploy_app
 from typer.testing import CliRunner
 
-from oscdata.analysis.gait import step_frequency, touchdowns
+from oscdata.analysis.gait import (
+    circular_mean_spread,
+    foot_step_frequencies,
+    full_support_fraction,
+    raw_touchdown_rate,
+    step_frequency,
+    touchdowns,
+)
 from oscdata.analysis.motion import toe_heights
+from oscdata.analysis.walking import walking_metrics
 from oscdata.control.injection import GaitComponent, phase_features
 from oscdata.control.schedules import Push, parse_direction, parse_push, parse_schedule
 from oscdata.control.tracking import JointPD, PlanReader, PlanWBC, TrackingConfig
@@ -170,6 +178,66 @@ def test_touchdowns_and_step_frequency() -> None:
     assert [len(x) for x in td] == [7, 8, 8, 7]
     assert step_frequency(contact, rate) == pytest.approx(2.0, rel=1e-2)
     assert step_frequency(np.ones((400, 4), bool), rate) is None
+
+
+def test_per_foot_frequencies_support_and_chatter() -> None:
+    rate = 400
+    t = np.arange(4 * rate)
+    slow, fast = (t % 200) < 120, (t % 100) < 60  # 2 Hz and 4 Hz
+    contact = np.stack([slow, fast, np.ones_like(slow), slow], axis=1)
+    f = foot_step_frequencies(contact, rate)
+    assert f[0] == pytest.approx(2.0, rel=1e-2) and f[1] == pytest.approx(4.0, rel=1e-2) and f[2] is None
+    # all four down: where the 2 Hz feet and the 4 Hz foot are all in stance
+    assert full_support_fraction(contact) == pytest.approx(np.mean(slow & fast), abs=1e-3)
+    chatter = contact.copy()
+    chatter[3::10, 2] = False  # a foot flickering at 40 Hz is not stepping, but its touchdowns count raw
+    assert raw_touchdown_rate(chatter, rate) > raw_touchdown_rate(contact, rate) + 9.0
+    assert foot_step_frequencies(chatter, rate)[2] is None
+
+
+def test_circular_mean_and_spread() -> None:
+    mean, spread = circular_mean_spread(np.array([0.1, -0.1, 0.1, -0.1]) + 2 * math.pi)
+    assert mean == pytest.approx(0.0, abs=1e-9) or mean == pytest.approx(2 * math.pi, abs=1e-9)
+    assert spread == pytest.approx(0.1, rel=1e-2)
+    assert circular_mean_spread(np.linspace(0, 2 * math.pi, 100, endpoint=False))[1] > 3.0
+    assert circular_mean_spread(np.array([])) is None
+
+
+def _stepping_episode(phase: np.ndarray, lift: np.ndarray) -> Episode:
+    """A still base whose feet lift where ``lift`` (T, 4) is true."""
+    n = len(phase)
+    data = {f.name: np.zeros((n, *f.shape), dtype=f.np_dtype) for f in QUADRUPED.fields}
+    data["base_quat"][:, 3] = 1.0
+    data["base_pos"][:, 2] = 0.3
+    data["foot_pos"][:, :, 2] = -(0.3 - TOE_RADIUS) + 0.05 * lift
+    data["contact"][:] = ~lift
+    return Episode(QUADRUPED, data, meta={"fell": False})
+
+
+@pytest.mark.parametrize("locked", [True, False])
+def test_touchdown_phase_spread_tells_a_gait_on_the_drive_from_one_on_its_own_clock(locked: bool) -> None:
+    n = 8 * 400
+    phase = 2 * math.pi * np.arange(n) / 200  # a 0.5 s drive
+    own = 2 * math.pi * np.arange(n) / 230  # the robot's own, slower clock
+    clock = phase if locked else own
+    lift = np.stack([np.sin(clock) > 0.3, np.sin(clock) < -0.3, np.sin(clock) < -0.3, np.sin(clock) > 0.3], axis=1)
+    ep = _stepping_episode(phase, lift)
+    drive = DriveAnalysis(dim=0, frequency_hz=2.0, period_s=0.5, amplitude=1.0, center=0.0, secondary_dim=1,
+                          secondary_lag_deg=90.0, power_at_gait=[1.0, 0.5], sample_rate_hz=400.0)
+    latent = {"phase": phase, "drive_value": np.sin(phase)[:, None] ** 3,
+              "mu": np.stack([np.sin(phase) ** 3, -np.cos(phase)], axis=1).astype(np.float32)}
+    m = walking_metrics(ep, latent, drive, start_tick=0, settle_s=0.0)
+    spreads = m["touchdown_spread_deg"]
+    assert len(spreads) == 4
+    if locked:
+        assert max(spreads) < 1.0
+        # the diagonal pairs land half a cycle apart
+        d = (m["touchdown_phase_deg"][1] - m["touchdown_phase_deg"][0]) % 360
+        assert d == pytest.approx(180.0, abs=2.0)
+    else:
+        assert min(spreads) > 60.0
+    assert m["heading_change_deg"] == pytest.approx(0.0, abs=1e-6)
+    assert 0.0 < m["full_support_fraction"] < 1.0
 
 
 def test_toe_heights_are_zero_on_the_ground() -> None:

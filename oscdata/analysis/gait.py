@@ -53,3 +53,37 @@ def step_frequency(contact: np.ndarray, rate_hz: float, min_ticks: int = MIN_RUN
         if len(t) >= 2:
             freqs.append((len(t) - 1) / ((t[-1] - t[0]) / rate_hz))
     return float(np.mean(freqs)) if freqs else None
+
+
+def foot_step_frequencies(contact: np.ndarray, rate_hz: float, min_ticks: int = MIN_RUN_TICKS) -> list[float | None]:
+    """Touchdowns per second of each foot from its first to its last touchdown (None without two)."""
+    out: list[float | None] = []
+    for t in touchdowns(contact, min_ticks):
+        out.append((len(t) - 1) / ((t[-1] - t[0]) / rate_hz) if len(t) >= 2 else None)
+    return out
+
+
+def raw_touchdown_rate(contact: np.ndarray, rate_hz: float) -> float:
+    """Touchdowns per second per foot of the undebounced contact states: chatter counts here."""
+    c = np.asarray(contact, dtype=bool)
+    if len(c) < 2:
+        return 0.0
+    lands = np.count_nonzero(c[1:] & ~c[:-1])
+    return float(lands / c.shape[1] / ((len(c) - 1) / rate_hz))
+
+
+def full_support_fraction(contact: np.ndarray, min_ticks: int = MIN_RUN_TICKS) -> float:
+    """The fraction of ticks with every foot in contact, after :func:`debounce`."""
+    c = debounce(contact, min_ticks)
+    return float(c.all(axis=1).mean()) if len(c) else 0.0
+
+
+def circular_mean_spread(angles: np.ndarray) -> tuple[float, float] | None:
+    """Circular mean (rad, in [0, 2π)) and circular standard deviation √(−2 ln R) (rad) of angles; None if empty."""
+    a = np.asarray(angles, dtype=np.float64)
+    if a.size == 0:
+        return None
+    m = np.exp(1j * a).mean()
+    r = min(1.0, float(abs(m)))
+    spread = float(np.sqrt(-2.0 * np.log(r))) if r > 0 else float("inf")
+    return float(np.angle(m) % (2 * np.pi)), spread

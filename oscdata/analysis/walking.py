@@ -10,13 +10,23 @@ import numpy as np
 
 from ..drive import DriveAnalysis, phase_lag_deg
 from ..layout import Episode
-from .gait import step_frequency, swings
-from .motion import heading_twist, toe_heights
+from .gait import (
+    circular_mean_spread,
+    foot_step_frequencies,
+    full_support_fraction,
+    raw_touchdown_rate,
+    step_frequency,
+    swings,
+    touchdowns,
+)
+from .motion import heading_twist, roll_pitch_yaw, toe_heights
 
 #: The metrics :func:`walking_metrics` reports (``None`` where a run is too short to measure them).
 MEASURED = ("mean_forward_speed_mps", "mean_lateral_speed_mps", "mean_base_vx_mps", "mean_command_vx_mps",
             "mean_swing_foot_height_m", "mean_swing_apex_m", "step_frequency_hz", "drive_frequency_hz",
-            "secondary_dim", "secondary_lag_deg", "final_speed_mps", "final_forward_speed_mps", "lag_deg_per_dim")
+            "secondary_dim", "secondary_lag_deg", "final_speed_mps", "final_forward_speed_mps", "lag_deg_per_dim",
+            "mean_yaw_rate_radps", "heading_change_deg", "foot_step_frequency_hz", "raw_touchdown_rate_hz",
+            "full_support_fraction", "touchdown_phase_deg", "touchdown_spread_deg")
 
 
 def walking_metrics(episode: Episode, latent: Mapping[str, np.ndarray], drive: DriveAnalysis, *, start_tick: int,
@@ -28,7 +38,11 @@ def walking_metrics(episode: Episode, latent: Mapping[str, np.ndarray], drive: D
     the toe height above the ground averaged over the ticks each foot is out of contact; step
     frequency touchdowns per second per foot; the secondary lag how many degrees the secondary
     latent dimension's μ lags the drive value at the drive's mean frequency (``phase_lag_deg``);
-    final speed the base's horizontal displacement over the last second divided by that second.
+    final speed the base's horizontal displacement over the last second divided by that second;
+    heading change the base's unwrapped yaw at the end minus at the start; full-support fraction
+    the share of ticks with all four feet down; and, per foot, the drive phase at each touchdown
+    (circular mean and circular standard deviation, degrees), which a gait that follows the drive
+    keeps tight and a gait running on its own clock spreads over the circle.
     """
     rate = episode.layout.rate_hz
     n = len(episode)
@@ -47,7 +61,22 @@ def walking_metrics(episode: Episode, latent: Mapping[str, np.ndarray], drive: D
         return out
     out |= _motion(episode, a, n, rate)
     out |= _latent_lags(latent, drive, a - start_tick, rate)
+    out |= _touchdown_phases(episode, latent, a, n, start_tick)
     return out
+
+
+def _touchdown_phases(episode: Episode, latent: Mapping[str, np.ndarray], a: int, n: int,
+                      start_tick: int) -> dict[str, Any]:
+    """Per foot, the circular mean and spread (degrees) of the drive phase at its touchdowns in ``[a, n)``."""
+    phase = np.asarray(latent["phase"], dtype=np.float64)
+    means: list[float | None] = []
+    spreads: list[float | None] = []
+    for t in touchdowns(episode.data["contact"][a:n]):
+        k = t + a - start_tick
+        stats = circular_mean_spread(phase[k[k < len(phase)]])
+        means.append(None if stats is None else math.degrees(stats[0]))
+        spreads.append(None if stats is None else math.degrees(stats[1]))
+    return {"touchdown_phase_deg": means, "touchdown_spread_deg": spreads}
 
 
 def _motion(episode: Episode, a: int, n: int, rate: int) -> dict[str, Any]:
@@ -66,6 +95,12 @@ def _motion(episode: Episode, a: int, n: int, rate: int) -> dict[str, Any]:
     apexes = [heights[lo:hi, f].max() for f, pairs in enumerate(swings(contact)) for lo, hi in pairs]
     out["mean_swing_apex_m"] = float(np.mean(apexes)) if apexes else 0.0
     out["step_frequency_hz"] = step_frequency(contact, rate)
+    out["foot_step_frequency_hz"] = foot_step_frequencies(contact, rate)
+    out["raw_touchdown_rate_hz"] = raw_touchdown_rate(contact, rate)
+    out["full_support_fraction"] = full_support_fraction(contact)
+    out["mean_yaw_rate_radps"] = float(vel[seg, 2].mean())
+    yaw = np.unwrap(roll_pitch_yaw(episode)[seg, 2])
+    out["heading_change_deg"] = float(math.degrees(yaw[-1] - yaw[0]))
     last = slice(max(a, n - rate), n)
     pos = episode.data["base_pos"][last].astype(np.float64)
     dt_last = (last.stop - last.start - 1) / rate

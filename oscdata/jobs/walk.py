@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -35,7 +36,7 @@ from ..layout import QUADRUPED, Episode
 from ..model import LoadedModel
 from ..progress import Progress
 from ..sim.quadruped import QuadrupedSim, QuadrupedSimConfig
-from ..sim.quadruped_rollout import HeadingPushes, rollout
+from ..sim.quadruped_rollout import HeadingPushes, QuadrupedController, rollout
 from ..sim.trot_expert import ExpertController, TrotExpert, TrotExpertConfig
 from .drive import ensure_drive
 
@@ -150,8 +151,13 @@ def _commands(cfg: WalkingConfig, n_warm: int, n_drive: int) -> np.ndarray:
 
 
 def run_walking(loaded: LoadedModel, drive: DriveAnalysis, config: WalkingConfig | None = None,
-                progress: Progress | None = None) -> WalkingRun:
-    """Simulate one deployment of a trot model (see the module docstring) and compute its metrics."""
+                progress: Progress | None = None,
+                instrument: Callable[[QuadrupedController], QuadrupedController] | None = None) -> WalkingRun:
+    """Simulate one deployment of a trot model (see the module docstring) and compute its metrics.
+
+    ``instrument`` wraps the controller the rollout steps (the expert warm-up handing over to the
+    latent walker), e.g. to time its ticks.
+    """
     cfg = config or WalkingConfig()
     rate = QUADRUPED.rate_hz
     n_warm = max(round(cfg.warmup_s * rate), loaded.spec.past_ticks + 2)
@@ -170,7 +176,9 @@ def run_walking(loaded: LoadedModel, drive: DriveAnalysis, config: WalkingConfig
         sim.reset(base_yaw=heading)
         expert = TrotExpert(cfg.expert, rate)
         expert.reset(sim.sense())
-        controller = HandOver(ExpertController(expert), walker)
+        controller: QuadrupedController = HandOver(ExpertController(expert), walker)
+        if instrument is not None:
+            controller = instrument(controller)
         run = rollout(sim, controller, n_warm + n_drive, _commands(cfg, n_warm, n_drive), pushes=pushes,
                       progress=progress, progress_every=200)
     finally:
