@@ -135,12 +135,18 @@ class TrackingConfig:
     stepping_full: float = 0.25
     #: ... over this many past ticks
     stepping_ticks: int = 200
+    #: heading hold (``wbc``): yaw-angle feedback (1/s²) towards the integral of the commanded ω_z from
+    #: the hand-over on, its error bounded by ``max_heading_error`` (rad) as in the trot expert; 0: the
+    #: yaw follows the decoded yaw rate alone, and any bias in it turns the robot
+    heading_kp: float = 0.0
+    max_heading_error: float = 0.1
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mode", choice(TrackingMode, self.mode, "tracking mode"))
         object.__setattr__(self, "velocity_source", choice(VelocitySource, self.velocity_source, "velocity source"))
         for name in ("swing_kp", "swing_kd", "stance_kp", "stance_kd", "feedforward", "swing_feedforward",
-                     "lead_ticks", "velocity_lead_ticks", "velocity_span", "stepping_full", "stepping_ticks"):
+                     "lead_ticks", "velocity_lead_ticks", "velocity_span", "stepping_full", "stepping_ticks",
+                     "heading_kp", "max_heading_error"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"tracking setting {name}", getattr(self, name), ">= 0")
         if not 0.0 < self.contact_threshold < 1.0:
@@ -166,7 +172,7 @@ class JointPD:
         self.cfg, self.reader, self.dt = config, PlanReader(spec), 1.0 / rate_hz
 
     def command(self, s: TickState, plan: np.ndarray, contact: np.ndarray | None,
-                frame: tuple[np.ndarray, np.ndarray]) -> JointCommand:
+                frame: tuple[np.ndarray, np.ndarray], wz_command: float = 0.0) -> JointCommand:
         """The servo command of the current tick (one tick after the plan's anchor)."""
         cfg, rd = self.cfg, self.reader
         off = 1.0 + cfg.lead_ticks
@@ -196,6 +202,7 @@ class PlanWBC:
         self.last_forces = np.zeros((4, 3))
         self._swing: deque[int] = deque()
         self._swing_sum = 0
+        self._yaw_ref: float | None = None
         #: the base targets of the last command (planned velocity, height, yaw rate, stepping factor)
         self.last_targets: dict[str, object] = {}
 
@@ -214,9 +221,21 @@ class PlanWBC:
             return 1.0
         return min(1.0, self._swing_sum / (4 * n) / full)
 
+    def _heading_error(self, yaw: float, wz_command: float) -> float:
+        """The bounded error of the heading hold (0 when it is off), advancing its reference by one tick."""
+        cfg = self.cfg
+        if cfg.heading_kp <= 0:
+            return 0.0
+        ref = yaw if self._yaw_ref is None else self._yaw_ref + wz_command * self.dt
+        err = (ref - yaw + math.pi) % (2.0 * math.pi) - math.pi
+        err = max(-cfg.max_heading_error, min(cfg.max_heading_error, err))
+        self._yaw_ref = yaw + err
+        return err
+
     def command(self, s: TickState, plan: np.ndarray, contact: np.ndarray | None,
-                frame: tuple[np.ndarray, np.ndarray]) -> JointCommand:
-        """The servo command of the current tick; ``frame`` is the window's control frame (p0, R0) in the world."""
+                frame: tuple[np.ndarray, np.ndarray], wz_command: float = 0.0) -> JointCommand:
+        """The servo command of the current tick; ``frame`` is the window's control frame (p0, R0) in the world
+        and ``wz_command`` the commanded yaw rate (used by the heading hold only)."""
         cfg, rd, dt = self.cfg, self.reader, self.dt
         st = cfg.stance
         rot = np.array(s.rot).reshape(3, 3)
@@ -251,7 +270,8 @@ class PlanWBC:
         whx, why = cy * ang_w[0] + sy * ang_w[1], -sy * ang_w[0] + cy * ang_w[1]
         al_x = -st.kp_roll_pitch * roll - st.kd_roll_pitch * whx
         al_y = -st.kp_roll_pitch * pitch - st.kd_roll_pitch * why
-        alpha = np.array([cy * al_x - sy * al_y, sy * al_x + cy * al_y, st.kd_yaw * (wz_plan - ang_w[2])])
+        al_z = st.kd_yaw * (wz_plan - ang_w[2]) + cfg.heading_kp * self._heading_error(yaw, wz_command)
+        alpha = np.array([cy * al_x - sy * al_y, sy * al_x + cy * al_y, al_z])
         inertia = np.array(st.inertia).reshape(3, 3)
         torque = rot @ (inertia @ (rot.T @ alpha))
         wrench = np.concatenate([st.mass * (acc + np.array([0.0, 0.0, GRAVITY])), torque])

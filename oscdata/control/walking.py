@@ -147,7 +147,7 @@ class LatentWalker:
         c0 = tick - 1 - self.plan.spec.past_ticks
         p_cols, q_cols = self._pose_cols
         frame = (self.log[c0, p_cols].astype(np.float64), quat_to_matrix(self.log[c0, q_cols].astype(np.float64)))
-        return self.tracker.command(state, y, contact, frame)
+        return self.tracker.command(state, y, contact, frame, float(command[2]))
 
     def latents(self, steps: int) -> dict[str, np.ndarray]:
         """The latent state of the first ``steps`` latent-controlled ticks (the fields of a run log's
