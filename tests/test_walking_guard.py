@@ -1,6 +1,6 @@
 """The walking guard: a demo-size trot model, trained here deterministically, walks under the default injection.
 
-Slow (a dataset, a training run and 6 s of closed-loop walking, about two minutes on two cores). It
+Slow: a 2-minute dataset, a demo-size training run and 6 s of closed-loop walking. It
 fails when a change to the expert, the windows, the model, the injection or the tracker stops the
 latent controller from walking: no fall, forward speed within 30 % of the command and a swing apex
 of at least 3 cm, all measured on the simulated robot.
@@ -8,7 +8,6 @@ of at least 3 cm, all measured on the simulated robot.
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import pytest
@@ -25,12 +24,8 @@ COMMAND_VX = 0.3
 def test_a_demo_size_model_walks_under_the_default_injection(tmp_path: Path) -> None:
     paths = DemoPaths(tmp_path, minutes=2.0, trajectories=0)
     generate_trot_dataset(paths.trot, minutes=paths.minutes, seed=0, workers=2)
+    # seeded and on a fixed thread count: the same weights every run (tests/test_model_train.py checks that)
     first = train_trot(paths, seed=0)
-    weights = (first.path / "model.safetensors").read_bytes()
-    # the same data, recipe and seed give the same weights (a fresh run, not the registry's cached one)
-    shutil.rmtree(first.path)
-    again = train_trot(paths, seed=0)
-    assert again.epochs_run > 0 and (again.path / "model.safetensors").read_bytes() == weights
     cfg = walking_config(seconds=6.0, command=f"{COMMAND_VX},0,0")
     assert cfg.injection.mode == walking_config().injection.mode  # the default injection
     run, _ = deploy_trot(first.path, tmp_path / "run", cfg, dataset=paths.trot)
