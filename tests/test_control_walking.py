@@ -36,8 +36,9 @@ from oscdata.jobs.walk import deploy_trot, walking_config, with_tracking
 from oscdata.layout import QUADRUPED, Episode
 from oscdata.model import load, preset, train_dataset
 from oscdata.sim.a1_model import ROBOT_MASS, TOE_RADIUS
-from oscdata.sim.quadruped import QuadrupedSim
+from oscdata.sim.quadruped import QuadrupedSim, TickState
 from oscdata.sim.trot_rollout import TrotConfig, simulate_trot_episode
+from oscdata.windows import WindowSpec
 
 runner = CliRunner()
 #: ``osc deploy`` as the main application registers it
@@ -265,20 +266,24 @@ def test_plan_reader_interpolates_between_decoder_samples() -> None:
     assert reader.cols["base_quat"].stop - reader.cols["base_quat"].start == 6
 
 
-def test_wbc_holds_a_standing_robot_on_a_still_plan() -> None:
-    spec = preset("trot").window
+def _still_plan(spec: WindowSpec, s: TickState) -> np.ndarray:
+    """A plan that holds the sensed standing pose, the weight shared by the four feet."""
     reader = PlanReader(spec)
-    width = sum(spec.feature_width(n) for n in spec.targets)
-    with QuadrupedSim() as sim:
-        s = sim.sense()
-    row = np.zeros(width)
+    row = np.zeros(sum(spec.feature_width(n) for n in spec.targets))
     cols = reader.cols
     row[cols["joint_pos"]] = s.q
     row[cols["foot_pos"]] = s.feet
     row[cols["contact_force"]] = np.tile([0.0, 0.0, ROBOT_MASS * 9.81 / 4], 4)
     row[cols["gravity"]] = (0.0, 0.0, -1.0)
     row[cols["base_quat"]] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
-    plan = np.repeat(row[None], spec.horizon + 1, axis=0)
+    return np.repeat(row[None], spec.horizon + 1, axis=0)
+
+
+def test_wbc_holds_a_standing_robot_on_a_still_plan() -> None:
+    spec = preset("trot").window
+    with QuadrupedSim() as sim:
+        s = sim.sense()
+    plan = _still_plan(spec, s)
     contact = np.ones((spec.contact_horizon, 4))
     wbc = PlanWBC(spec, TrackingConfig(), 400)
     frame = (np.array(s.pos), np.array(s.rot).reshape(3, 3))
@@ -294,6 +299,32 @@ def test_wbc_holds_a_standing_robot_on_a_still_plan() -> None:
     np.testing.assert_allclose(cmd.q_des[:3], s.q[:3], atol=1e-6)
     pd = JointPD(spec, TrackingConfig(mode="joint"), 400).command(s, plan, swing, frame)
     assert pd.kp[:3] == [60.0] * 3 and pd.kp[3:] == [20.0] * 9
+
+
+def test_heading_hold_turns_towards_the_commanded_heading_within_its_bound() -> None:
+    spec = preset("trot").window
+    with QuadrupedSim() as sim:
+        s = sim.sense()
+    plan = _still_plan(spec, s)
+    contact = np.ones((spec.contact_horizon, 4))
+    frame = (np.array(s.pos), np.array(s.rot).reshape(3, 3))
+    rot = np.array(s.rot).reshape(3, 3)
+    arms = np.array(s.feet).reshape(4, 3) @ rot.T
+
+    def yaw_moment(cfg: TrackingConfig, ticks: int, wz: float) -> float:
+        wbc = PlanWBC(spec, cfg, 400)
+        for _ in range(ticks):
+            wbc.command(s, plan, contact, frame, wz)
+        return float(np.cross(arms, wbc.last_forces).sum(axis=0)[2])
+
+    plain = yaw_moment(TrackingConfig(), 40, 1.0)
+    # the reference starts at the sensed yaw and advances 2.5 mrad per tick at 1 rad/s
+    held = yaw_moment(TrackingConfig(heading_kp=25.0), 4, 1.0)  # 7.5 mrad behind the commanded heading
+    bounded = yaw_moment(TrackingConfig(heading_kp=25.0), 40, 1.0)  # 97.5 mrad behind, clipped to 40
+    assert abs(plain) < 0.05  # without the hold a still plan asks for no turn, whatever the command
+    assert 0.0 < held < bounded
+    assert bounded == pytest.approx(held * 40 / 7.5, rel=0.05)
+    assert yaw_moment(TrackingConfig(heading_kp=25.0), 40, -1.0) == pytest.approx(-bounded, rel=0.05)
 
 
 def test_wbc_scales_the_planned_travel_by_the_measured_stepping() -> None:

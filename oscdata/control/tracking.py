@@ -137,9 +137,11 @@ class TrackingConfig:
     stepping_ticks: int = 200
     #: heading hold (``wbc``): yaw-angle feedback (1/s²) towards the integral of the commanded ω_z from
     #: the hand-over on, its error bounded by ``max_heading_error`` (rad) as in the trot expert; 0: the
-    #: yaw follows the decoded yaw rate alone, and any bias in it turns the robot
+    #: yaw follows the decoded yaw rate alone, and any bias in it turns the robot. The bound keeps the hold
+    #: to at most heading_kp · max_heading_error / kd_yaw rad/s of yaw rate: it corrects a drift, it does
+    #: not make a turn the plan does not hold
     heading_kp: float = 0.0
-    max_heading_error: float = 0.1
+    max_heading_error: float = 0.04
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mode", choice(TrackingMode, self.mode, "tracking mode"))
