@@ -49,6 +49,8 @@ def trot(
     tracking: TrackingMode = typer.Option(TrackingMode.WBC, "--tracking",
                                           help="wbc: stance force QP + swing joint PD; joint: joint PD with decoded "
                                                "torques as feed-forward"),
+    heading_kp: float = typer.Option(0.0, "--heading-kp", help="wbc heading hold towards the commanded heading "
+                                                             "(1/s², bounded; 0: follow the decoded yaw rate only)"),
     warmup: float = typer.Option(2.0, "--warmup", help="seconds of expert trotting before latent control"),
     seed: int = typer.Option(0, "--seed", help="seed of the initial heading"),
     dataset: Path | None = typer.Option(None, "--dataset", help="dataset for the drive analysis when the model has "
@@ -59,7 +61,7 @@ def trot(
     pushes = tuple(parse_push(p, push_direction) for p in push)
     cfg = with_tracking(walking_config(seconds=seconds, command=command, amplitude=amplitude, period=period,
                                        stance_ticks=stance_ticks, pushes=pushes, seed=seed, injection=injection,
-                                       warmup_s=warmup), mode=tracking)
+                                       warmup_s=warmup), mode=tracking, heading_kp=heading_kp)
     entry = resolve(model, root)
     rundir = out or Path("runs") / f"trot-{entry.model_id}-seed{seed}"
     if not entry.config.get("drive"):
