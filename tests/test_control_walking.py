@@ -279,14 +279,21 @@ def _still_plan(spec: WindowSpec, s: TickState) -> np.ndarray:
     return np.repeat(row[None], spec.horizon + 1, axis=0)
 
 
-def test_wbc_holds_a_standing_robot_on_a_still_plan() -> None:
+Standing = tuple[WindowSpec, TickState, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]
+
+
+def _standing() -> Standing:
+    """The trot spec, the sensed standing robot, a still plan of it, all-stance contacts and its frame."""
     spec = preset("trot").window
     with QuadrupedSim() as sim:
         s = sim.sense()
-    plan = _still_plan(spec, s)
-    contact = np.ones((spec.contact_horizon, 4))
-    wbc = PlanWBC(spec, TrackingConfig(), 400)
     frame = (np.array(s.pos), np.array(s.rot).reshape(3, 3))
+    return spec, s, _still_plan(spec, s), np.ones((spec.contact_horizon, 4)), frame
+
+
+def test_wbc_holds_a_standing_robot_on_a_still_plan() -> None:
+    spec, s, plan, contact, frame = _standing()
+    wbc = PlanWBC(spec, TrackingConfig(), 400)
     cmd = wbc.command(s, plan, contact, frame)
     assert cmd.kp == [0.0] * 12  # every leg in stance: forces, no position servo
     total = wbc.last_forces.sum(axis=0)
@@ -302,13 +309,8 @@ def test_wbc_holds_a_standing_robot_on_a_still_plan() -> None:
 
 
 def test_heading_hold_turns_towards_the_commanded_heading_within_its_bound() -> None:
-    spec = preset("trot").window
-    with QuadrupedSim() as sim:
-        s = sim.sense()
-    plan = _still_plan(spec, s)
-    contact = np.ones((spec.contact_horizon, 4))
-    frame = (np.array(s.pos), np.array(s.rot).reshape(3, 3))
-    rot = np.array(s.rot).reshape(3, 3)
+    spec, s, plan, contact, frame = _standing()
+    rot = frame[1]
     arms = np.array(s.feet).reshape(4, 3) @ rot.T
 
     def yaw_moment(cfg: TrackingConfig, ticks: int, wz: float) -> float:
