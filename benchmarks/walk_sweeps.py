@@ -2,7 +2,7 @@
 
     python benchmarks/walk_sweeps.py MODEL [--root models] [--injection lock|dim] [--tracking wbc|joint]
         [--walk-s 60] [--sweep-s 20] [--runs-dir DIR] [--json OUT.json] [--dataset DIR]
-        [--speed-tolerance 0.2] [--no-twist] [--heading-kp K]
+        [--speed-tolerance 0.2] [--no-twist] [--heading-kp K] [--velocity-source feet|decoded]
 
 Checks (:mod:`oscdata.jobs.sweeps`, whose docstring lists them): a 60 s walk at v_x = 0.3 m/s
 (speed, heading, secondary lag, touchdown-phase spread), amplitude, period and stance-tick sweeps,
@@ -43,6 +43,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--speed-tolerance", type=float, default=0.2, help="relative forward-speed error allowed")
     ap.add_argument("--no-twist", action="store_true", help="skip the twist-following runs")
     ap.add_argument("--heading-kp", type=float, default=None, help="the tracker's heading hold (default: its own)")
+    ap.add_argument("--velocity-source", default=None, choices=("feet", "decoded"),
+                    help="where the tracker's planned base velocity comes from (default: its own)")
     args = ap.parse_args(argv)
     loaded, drive, analysed = ensure_drive(args.model, root=args.root, dataset=args.dataset)
     print(f"model {loaded.model_id}: drive dim {drive.dim} (natural period {drive.period_s:.3f} s, amplitude "
@@ -51,6 +53,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     cfg = with_tracking(walking_config(injection=args.injection), mode=args.tracking)
     if args.heading_kp is not None:
         cfg = with_tracking(cfg, heading_kp=args.heading_kp)
+    if args.velocity_source is not None:
+        cfg = with_tracking(cfg, velocity_source=args.velocity_source)
 
     def on_run(name: str, s: dict[str, Any]) -> None:
         print(f"{name:>16}: " + "  ".join(f"{k}={_fmt(v)}" for k, v in s.items()), flush=True)
