@@ -7,6 +7,8 @@ import json
 import math
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 import pytest
@@ -32,6 +34,7 @@ from oscdata.drive import DriveAnalysis
 from oscdata.errors import OscError
 from oscdata.io.dataset import write_dataset
 from oscdata.io.runlog import read_run
+from oscdata.jobs import sweeps
 from oscdata.jobs.walk import deploy_trot, walking_config, with_tracking
 from oscdata.layout import QUADRUPED, Episode
 from oscdata.model import load, preset, train_dataset
@@ -438,3 +441,61 @@ def test_deploy_cli_runs_and_rejects_bad_values(trot_model: Path, tmp_path: Path
         assert r.exit_code != 0 and "Traceback" not in r.output
         assert needle in " ".join(r.output.split()), r.output
     assert not (tmp_path / "bad").exists()
+
+
+# -- the acceptance sweeps: verdicts and resume -------------------------------------------------------
+
+
+def _fake_metrics(cfg: Any) -> dict[str, Any]:
+    """Metrics a well-behaved walker would give for ``cfg``: the commanded twist, the drive's cadence,
+    swing height growing with the amplitude and four-foot support with ε."""
+    vx, vy, wz = (float(v) for v in cfg.command.start)
+    amp = float(cfg.amplitude.knots[-1, 0])
+    period = 0.5 if cfg.period is None else float(cfg.period.start[0])
+    eps = float(cfg.stance_ticks.start[0])
+    return {"fell": False, "fall_time_s": None, "mean_forward_speed_mps": vx * amp, "mean_lateral_speed_mps": vy,
+            "mean_yaw_rate_radps": wz, "heading_change_deg": 2.0, "mean_swing_foot_height_m": 0.04 * amp,
+            "mean_swing_apex_m": 0.09 * amp, "step_frequency_hz": 1 / period,
+            "foot_step_frequency_hz": [1 / period] * 4, "raw_touchdown_rate_hz": 1 / period,
+            "full_support_fraction": 0.05 + eps / 100, "drive_frequency_hz": 1 / period, "secondary_lag_deg": 85.0,
+            "touchdown_phase_deg": [20.0, 200.0, 200.0, 20.0], "touchdown_spread_deg": [2.0] * 4,
+            "final_speed_mps": 0.01 if amp == 0 else vx}
+
+
+def test_sweeps_judge_every_check_and_resume_from_their_run_directories(tmp_path: Path,
+                                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    calls: list[str] = []
+
+    def fake_run(loaded: Any, drive: Any, cfg: Any) -> Any:
+        calls.append(str(cfg.to_dict()))
+        return SimpleNamespace(episode=None, latent=None, metrics=_fake_metrics(cfg),
+                               info={"model_id": loaded.model_id, "config": cfg.to_dict(), "real_time_factor": 1.0})
+
+    def fake_write(rundir: Path, episode: Any, latent: Any, metrics: dict, info: dict) -> Path:
+        rundir.mkdir(parents=True)
+        (rundir / "metrics.json").write_text(json.dumps(metrics))
+        (rundir / "run.json").write_text(json.dumps(info))
+        return rundir
+
+    monkeypatch.setattr(sweeps, "run_walking", fake_run)
+    monkeypatch.setattr(sweeps, "write_run", fake_write)
+    model = SimpleNamespace(model_id="m1")
+    drive = DriveAnalysis(dim=0, frequency_hz=2.0, period_s=0.5, amplitude=1.0, center=0.0, secondary_dim=1,
+                          secondary_lag_deg=90.0, power_at_gait=[1.0, 0.5], sample_rate_hz=400.0)
+    res = sweeps.walking_sweeps(model, drive, walking_config(), runs_dir=tmp_path)  # type: ignore[arg-type]
+    assert res["all_pass"], res
+    n_runs = len(calls)
+    assert n_runs == 1 + 4 + 3 + 3 + 2 + len(sweeps.TWISTS)
+    # a second call reads every run back instead of running it
+    again = sweeps.walking_sweeps(model, drive, walking_config(), runs_dir=tmp_path)  # type: ignore[arg-type]
+    assert len(calls) == n_runs and again == res
+    # another model's runs are not taken for this one's
+    sweeps.walking_sweeps(SimpleNamespace(model_id="m2"), drive, walking_config(), runs_dir=tmp_path / "m2")  # type: ignore[arg-type]
+    assert len(calls) == 2 * n_runs
+    # a check fails on what the robot did
+    monkeypatch.setattr(sweeps, "run_walking", lambda loaded, drive, cfg: SimpleNamespace(
+        episode=None, latent=None, info={"real_time_factor": 1.0},
+        metrics=_fake_metrics(cfg) | ({"full_support_fraction": 0.01} if float(cfg.stance_ticks.start[0]) == 40
+                                      else {})))
+    bad = sweeps.walking_sweeps(model, drive, walking_config())  # type: ignore[arg-type]
+    assert not bad["stance"]["pass_increasing"] and not bad["all_pass"] and bad["walk"]["pass_speed"]
