@@ -20,8 +20,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from oscdata.errors import OscError
 from oscdata.jobs.drive import ensure_drive
-from oscdata.jobs.walk import run_walking, walking_config
+from oscdata.jobs.walk import run_walking, walking_config, warmup_ticks
 from oscdata.sim.quadruped import JointCommand, TickState
 from oscdata.sim.quadruped_rollout import QuadrupedController
 
@@ -70,7 +71,7 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
     results: dict[str, dict[str, float]] = {}
     for mode in args.injection.split(","):
         cfg = walking_config(seconds=args.seconds, injection=mode)
-        start = max(round(cfg.warmup_s * 400), loaded.spec.past_ticks + 2)
+        start = warmup_ticks(cfg, loaded)
         timers: list[TimedController] = []
 
         def wrap(c: QuadrupedController, timers: list[TimedController] = timers,
@@ -91,4 +92,7 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except OscError as exc:
+        raise SystemExit(f"error: {exc}") from None

@@ -17,6 +17,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from oscdata.errors import OscError
 from oscdata.jobs.drive import ensure_drive
 from oscdata.jobs.sweeps import walking_sweeps
 from oscdata.jobs.walk import walking_config, with_tracking
@@ -91,4 +92,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except OscError as exc:
+        raise SystemExit(f"error: {exc}") from None

@@ -48,10 +48,7 @@ def swings(contact: np.ndarray, min_ticks: int = MIN_RUN_TICKS) -> list[list[tup
 
 def step_frequency(contact: np.ndarray, rate_hz: float, min_ticks: int = MIN_RUN_TICKS) -> float | None:
     """Steps per second per foot from first to last touchdown, averaged over the feet (None without two)."""
-    freqs = []
-    for t in touchdowns(contact, min_ticks):
-        if len(t) >= 2:
-            freqs.append((len(t) - 1) / ((t[-1] - t[0]) / rate_hz))
+    freqs = [f for f in foot_step_frequencies(contact, rate_hz, min_ticks) if f is not None]
     return float(np.mean(freqs)) if freqs else None
 
 

@@ -150,6 +150,11 @@ def _commands(cfg: WalkingConfig, n_warm: int, n_drive: int) -> np.ndarray:
     return np.concatenate([warm, commands])
 
 
+def warmup_ticks(config: WalkingConfig, loaded: LoadedModel) -> int:
+    """Ticks of expert warm-up before latent control: ``warmup_s``, and at least one full history window."""
+    return max(round(config.warmup_s * QUADRUPED.rate_hz), loaded.spec.past_ticks + 2)
+
+
 def run_walking(loaded: LoadedModel, drive: DriveAnalysis, config: WalkingConfig | None = None,
                 progress: Progress | None = None,
                 instrument: Callable[[QuadrupedController], QuadrupedController] | None = None) -> WalkingRun:
@@ -160,7 +165,7 @@ def run_walking(loaded: LoadedModel, drive: DriveAnalysis, config: WalkingConfig
     """
     cfg = config or WalkingConfig()
     rate = QUADRUPED.rate_hz
-    n_warm = max(round(cfg.warmup_s * rate), loaded.spec.past_ticks + 2)
+    n_warm = warmup_ticks(cfg, loaded)
     n_drive = round(cfg.seconds * rate)
     walker = LatentWalker(LatentPlan(loaded), drive, _drive_schedule(cfg, drive, n_drive, rate), start_tick=n_warm,
                           injection=cfg.injection, tracking=cfg.tracking)
